@@ -152,3 +152,60 @@ def test_laser_cull_never_drops_a_ray_that_hits_within_range():
             culled += 1
             assert not dist <= rmax, (o, d, t, dist)
     assert culled > 300 and hits > 300  # both cases well exercised
+
+
+def test_compiled_laser_cull_matches_the_python_reference():
+    """uavsim.laser_kernel.segment_may_hit gives _ray_may_hit's verdict on every ray, movers included."""
+    from uavsim.encounter import _cull_geometry, _ray_may_hit, build
+    from uavsim.laser_kernel import segment_may_hit
+
+    s = load_scenario(SCEN / "standard.toml")
+    world, _, _, _ = build(s, record=False)
+    _, planes, static, movers = _cull_geometry(world)
+    pa, sa, ma = (np.array(x, dtype=float) for x in (planes, static, movers))
+    rng = np.random.default_rng(11)
+    agree = hits = 0
+    for _ in range(3000):
+        t = float(rng.uniform(0.0, 60.0))
+        centres = world.motion.positions(t)
+        target = centres[rng.integers(len(centres))] + rng.normal(size=3) * 6.0
+        o = target + rng.normal(size=3) * 60.0
+        d = (target - o) / np.linalg.norm(target - o)
+        rmax = float(rng.uniform(5.0, 120.0))
+        spheres = static + [(ax + vx * t, ay + vy * t, az + vz * t, r) for ax, ay, az, vx, vy, vz, r in movers]
+        ref = _ray_may_hit(*o, *d, rmax, planes, spheres)
+        assert segment_may_hit(*o, *d, rmax, t, pa, sa, ma) == ref
+        hits += ref
+        agree += 1
+    assert 300 < hits < 2700  # both verdicts exercised
+
+
+def test_compiled_laser_pose_matches_runner_pose_floats_at():
+    """laser_tick_geometry's interpolated pose and rays equal Runner.pose_floats_at's, composed in numpy."""
+    from uavsim.encounter import build
+    from uavsim.laser_kernel import laser_tick_geometry
+
+    s = load_scenario(SCEN / "standard.toml")
+    _, runner, _, _ = build(s, record=False)
+    rng = np.random.default_rng(3)
+    table = np.array([[0.1, 1.88, 0.0, *(v / np.linalg.norm(v)), 0.2, 100.0]
+                      for v in rng.normal(size=(3, 3))])
+    e = np.zeros((0, 6))
+    for _ in range(40):
+        runner.step()
+        t0, t1 = runner._prev_t, runner.time_s
+        t = float(rng.uniform(t0, t1))
+        rot, rays = np.empty(9), np.empty((3, 6))
+        mask = laser_tick_geometry(t, t0, t1, runner._prev_qpos, runner._qpos_view, table, False,
+                                   e, np.zeros((0, 4)), np.zeros((0, 7)), rot, rays)
+        assert mask == 0b111
+        x, y, z, w, i, j, k = runner.pose_floats_at(t)
+        from uavsim.attitude import quat_to_rotmat
+
+        R = np.asarray(quat_to_rotmat(w, i, j, k), dtype=float).reshape(3, 3)
+        np.testing.assert_allclose(rot.reshape(3, 3), R, atol=1e-14)
+        for n in range(3):
+            np.testing.assert_allclose(rays[n, :3], np.array([x, y, z]) + R @ table[n, :3], atol=1e-12)
+            np.testing.assert_allclose(rays[n, 3:], R @ table[n, 3:6], atol=1e-14)
+        assert laser_tick_geometry(t1 + 1.0, t0, t1, runner._prev_qpos, runner._qpos_view, table, False,
+                                   e, np.zeros((0, 4)), np.zeros((0, 7)), rot, rays) == -1

@@ -85,6 +85,7 @@ from uavsim.obstacles import Obstacle, Shape  # noqa: E402
 from uavsim.runner import Runner, SimulationError  # noqa: E402
 from uavsim.scenario import Scenario, initial_course_rad, scenario_from_dict, seed_sequence  # noqa: E402
 from uavsim.scenario_flight import FlightScenario  # noqa: E402
+from uavsim.laser_kernel import CULL_EPS_M, laser_tick_geometry  # noqa: E402
 from uavsim.world import World, build_world  # noqa: E402
 
 _POINT_WINDOW_S = 3.0
@@ -97,8 +98,8 @@ def _is_simple_laser(sensor: Any) -> bool:
     return isinstance(sensor, Rangefinder) and sensor._local is None and sensor.config.latency_s == 0.0
 
 
-_CULL_EPS_M = 1e-6  # a ray within this of a bounding sphere or a plane is cast
-_CULL_MAX_SPHERES = 16  # above this many geoms the laser rays go straight to the ray cast
+_CULL_EPS_M = CULL_EPS_M  # a ray within this of a bounding sphere or a plane is cast
+_CULL_MAX_SPHERES = 1024  # above this many geoms the laser rays go straight to the ray cast
 
 
 def _cull_geometry(world: World) -> tuple[bool, list, list, list | None]:
@@ -131,7 +132,7 @@ def _cull_geometry(world: World) -> tuple[bool, list, list, list | None]:
         return False, [], [], None
     movers = [r[5:] + (r[4] + _CULL_EPS_M,) for r in rc._mv_lin] if rc.n_movers else None
     if len(spheres) + (len(movers) if movers else 0) > _CULL_MAX_SPHERES:
-        return False, [], [], None  # many geoms: the Python test would cost more than mj_ray's own culling
+        return False, [], [], None  # very many geoms: the cull loop would cost more than mj_ray's own culling
     return True, planes, spheres, movers
 
 
@@ -407,10 +408,11 @@ class ClosedLoop:
     def _laser_tick(self, group: list[SensorHook]) -> Callable[[float, Runner], None]:
         """One runner hook for several single-ray rangefinders at one rate (e.g. the two LW20/C).
 
-        Per tick: one interpolated body pose in plain floats
-        (``Runner.pose_floats_at``), each laser's origin p + R o and boresight
-        R b in floats, one ``RayCaster.ray`` per laser at the tick time (the
-        movers where they are at that time), and a Detection only on a hit in
+        Per tick: one compiled call (``uavsim.laser_kernel``) interpolates the
+        body pose at the tick time as ``Runner.pose_floats_at`` does, forms each
+        laser's origin p + R o and boresight R b and culls the rays that can
+        reach no geom (exact); then one ``RayCaster.ray`` per remaining laser at
+        the tick time (the movers where they are at that time), and a Detection only on a hit in
         [min_range_m, max_range_m], drawn from that laser's own Generator
         exactly as ``Rangefinder.measure`` (same rae_true, sigma, covariance);
         the tick's detections go to the tracker as one batch.
@@ -419,41 +421,46 @@ class ClosedLoop:
 
         world, runner, rc = self.world, self.runner, self.world.raycaster
         geom_obstacle = world.geom_obstacle
-        pose_f = runner.pose_floats_at
         ray = rc.ray
         lasers = []
-        for hook in group:
+        table = np.zeros((len(group), 8))
+        for n, hook in enumerate(group):
             sen, cfg = hook.sensor, hook.sensor.config
-            (ox, oy, oz), (bx, by, bz) = hook.offset_m.tolist(), hook.R_body_sensor[:, 0].tolist()
-            lasers.append((hook, sen, cfg, ox, oy, oz, bx, by, bz, np.empty(3), np.empty(3),
-                           float(cfg.min_range_m), float(cfg.max_range_m)))
+            table[n, :3], table[n, 3:6] = hook.offset_m, hook.R_body_sensor[:, 0]
+            table[n, 6], table[n, 7] = float(cfg.min_range_m), float(cfg.max_range_m)
+            lasers.append((hook, sen, cfg, float(cfg.min_range_m), float(cfg.max_range_m)))
         track = self.timer.wrap("tracking", self.tracker.update)
         fusing = self.fusion is not None
         zero3 = np.zeros(3)
         cull, planes, static_spheres, movers = _cull_geometry(world)
+        planes_a = np.array(planes, dtype=float).reshape(-1, 6)
+        spheres_a = np.array(static_spheres, dtype=float).reshape(-1, 4)
+        movers_a = np.array(movers or [], dtype=float).reshape(-1, 7)
+        rot, rays = np.empty(9), np.empty((len(group), 6))
+        prev_q, cur_q = runner._prev_qpos, runner._qpos_view
+        geometry = laser_tick_geometry
 
         def measure(t_s: float) -> list[Detection]:
-            x, y, z, w, i, j, k = pose_f(t_s)
-            ii, jj, kk, ij, ik, jk, wi, wj, wk = i * i, j * j, k * k, i * j, i * k, j * k, w * i, w * j, w * k
-            R0, R1, R2 = 1 - 2 * (jj + kk), 2 * (ij - wk), 2 * (ik + wj)
-            R3, R4, R5 = 2 * (ij + wk), 1 - 2 * (ii + kk), 2 * (jk - wi)
-            R6, R7, R8 = 2 * (ik - wj), 2 * (jk + wi), 1 - 2 * (ii + jj)
+            if runner._prev_n != runner.n - 1:
+                runner.pose_floats_at(t_s)  # keeps the step's start pose (no hook ran this step yet)
+            mask = geometry(t_s, runner._prev_t, runner.n * runner._dt, prev_q, cur_q, table, cull,
+                            planes_a, spheres_a, movers_a, rot, rays)
+            if mask <= 0:
+                if mask < 0:
+                    runner.pose_floats_at(t_s)  # raises: t_s outside the last physics step
+                for hook, *_ in lasers:
+                    hook.n_measurements += 1
+                return []
             out: list[Detection] = []
-            spheres = static_spheres if movers is None else static_spheres + [
-                (ax + vx * t_s, ay + vy * t_s, az + vz * t_s, rb) for ax, ay, az, vx, vy, vz, rb in movers]
-            for hook, sen, cfg, ox, oy, oz, bx, by, bz, o, d, rmin, rmax in lasers:
-                px, py, pz = x + R0 * ox + R1 * oy + R2 * oz, y + R3 * ox + R4 * oy + R5 * oz, z + R6 * ox + R7 * oy + R8 * oz
-                dx, dy, dz = R0 * bx + R1 * by + R2 * bz, R3 * bx + R4 * by + R5 * bz, R6 * bx + R7 * by + R8 * bz
+            for n, (hook, sen, cfg, rmin, rmax) in enumerate(lasers):
                 hook.n_measurements += 1
-                if cull and not _ray_may_hit(px, py, pz, dx, dy, dz, rmax, planes, spheres):
+                if not mask >> n & 1:
                     continue  # no geom's bounding sphere or plane within reach: a miss (exact)
-                o[0], o[1], o[2] = px, py, pz
-                d[0], d[1], d[2] = dx, dy, dz
+                o, d = rays[n, :3].copy(), rays[n, 3:]
                 dist, gid = ray(o, d, t_s, unit=True)
                 if not (rmin <= dist <= rmax):
                     continue
-                R = np.array(((R0, R1, R2), (R3, R4, R5), (R6, R7, R8)))
-                pose = SensorPose(o.copy(), R @ hook.R_body_sensor, zero3)
+                pose = SensorPose(o, rot.reshape(3, 3) @ hook.R_body_sensor, zero3)
                 truth = int(geom_obstacle[gid])
                 out.append(spherical_detection(t_s, cfg, (dist, 0.0, 0.0), pose, sen.rng,
                                                truth if truth >= 0 else None, covariance=sen._cov, sigma=sen._sig))
@@ -695,17 +702,6 @@ class EncounterResult:
         return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
 
 
-class _TimedAero:
-    """Proxy of the runner's AeroModel (it has __slots__) timing ``forces_moments``."""
-
-    def __init__(self, aero: Any, timer: StageTimer) -> None:
-        self._aero = aero
-        self.forces_moments = timer.wrap("aerodynamics", aero.forces_moments)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._aero, name)
-
-
 def _mover_update(world: World) -> Callable[[Runner], None]:
     """The pre-step that moves the mocap obstacles to the step's start time (writes mocap_pos only).
 
@@ -750,8 +746,8 @@ def build(s: Scenario, seeds: np.random.SeedSequence | None = None, *, record: b
     loop = ClosedLoop(s, world, runner, seeds, timer, record=record)
     if profile:
         # instance attributes shadow the methods Runner.step calls through self
-        # Runner._advance reads self.aero.forces_moments once per run: wrap it on the instance
-        runner.aero = _TimedAero(runner.aero, timer)  # type: ignore[assignment]
+        # Runner._advance reads self._wrench once per run: wrap it on the instance
+        runner._wrench = timer.wrap("aerodynamics", runner._wrench)  # type: ignore[method-assign]
         runner._control = timer.wrap("autopilot", runner._control)  # type: ignore[method-assign]
         runner._log = timer.wrap("logging", runner._log)  # type: ignore[method-assign]
     return world, runner, loop, timer

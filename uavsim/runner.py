@@ -34,6 +34,7 @@ import numpy as np
 from planners.command import Command
 from uavsim.aerodynamics import AeroModel
 from uavsim.airframe import Airframe, load_airframe, scene_xml_path
+from uavsim.flight_kernel import airframe_wrench, pack_constants
 from uavsim.attitude import aviation_from_rotmat, euler_rates, quat_from_aviation, quat_to_rotmat
 from uavsim.autopilot import AircraftState, Autopilot, AutopilotConfig
 from uavsim.aerodynamics import trim_point
@@ -166,6 +167,10 @@ class Runner:
         self._xfrc = data.xfrc_applied[self.body_id]
         self._qpos_view = data.qpos[self._qadr:self._qadr + 7]
         self._qvel_view = data.qvel[self._vadr:self._vadr + 6]
+        # the per-step wrench in one compiled call (uavsim.flight_kernel); controls refreshed per control tick
+        self._consts = pack_constants(self.aero._c, self._wind, self._tk, self.airframe.k_motor_mps)
+        self._controls = np.zeros(4)
+        self._wrench = airframe_wrench
         self._init_state()
         self._prev_qpos = data.qpos[self._qadr:self._qadr + 7].copy()
         self._prev_t = 0.0
@@ -395,7 +400,13 @@ class Runner:
             self.command = sched[self._sched_i][1]
             self._sched_i += 1
         self.autopilot.update(s, self.command)
+        self._sync_controls()
         return s
+
+    def _sync_controls(self) -> None:
+        ap = self.autopilot
+        c = self._controls
+        c[0], c[1], c[2], c[3] = ap.elevator, ap.aileron, ap.rudder, ap.throttle
 
     def _log(self, s: AircraftState) -> None:
         ap = self.autopilot
@@ -450,14 +461,13 @@ class Runner:
         return self.log
 
     def _advance(self, n_end: int) -> None:
-        """The physics loop (``_apply_forces`` inlined: this is the hot path)."""
+        """The physics loop: pre-step callbacks, the airframe wrench (``uavsim.flight_kernel``), mj_step,
+        then whatever hooks, control and logging fall due."""
         model, data = self.model, self.data
         qpos, qvel, xf = self._qpos_view, self._qvel_view, self._xfrc
-        forces = self.aero.forces_moments
-        ap = self.autopilot
-        we, wn, wu = self._wind
+        wrench, consts, controls = self._wrench, self._consts, self._controls
+        self._sync_controls()  # the autopilot's surfaces may have been set from outside between calls
         zmin = self.scenario.min_altitude_m
-        tk, kmot = self._tk, self.airframe.k_motor_mps
         mj_step = mujoco.mj_step
         ctrl_every, log_every = self._ctrl_every, self._log_every
         pre = self._pre_step
@@ -467,27 +477,9 @@ class Runner:
         while self.n < n_end:
             for cb in pre:
                 cb(self)
-            x, y, z, qw, qx, qy, qz = qpos.tolist()
-            vx, vy, vz, p, q, r = qvel.tolist()
+            z = wrench(qpos, qvel, consts, controls, xf)
             if z < zmin:
                 raise GroundCollision(self.time_s, "z_m", z, f"below min_altitude_m = {zmin} m")
-            xx, yy, zz = qx * qx, qy * qy, qz * qz
-            xy, xz, yz = qx * qy, qx * qz, qy * qz
-            wx, wy, wz = qw * qx, qw * qy, qw * qz
-            R0, R1, R2 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)
-            R3, R4, R5 = 2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)
-            R6, R7, R8 = 2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)
-            ax, ay, az = vx - we, vy - wn, vz - wu
-            u = R0 * ax + R3 * ay + R6 * az
-            v = R1 * ax + R4 * ay + R7 * az
-            w = R2 * ax + R5 * ay + R8 * az
-            Fx, Fy, Fz, Mx, My, Mz = forces(u, v, w, p, q, r, ap.elevator, ap.aileron, ap.rudder)
-            kd = kmot * ap.throttle
-            t = tk * (kd * kd - (u * u + v * v + w * w))
-            if t > 0.0:
-                Fx += t
-            xf[:] = (R0 * Fx + R1 * Fy + R2 * Fz, R3 * Fx + R4 * Fy + R5 * Fz, R6 * Fx + R7 * Fy + R8 * Fz,
-                     R0 * Mx + R1 * My + R2 * Mz, R3 * Mx + R4 * My + R5 * Mz, R6 * Mx + R7 * My + R8 * Mz)
             if hooks:
                 prev[:] = qpos
                 self._prev_t = self.n * dt

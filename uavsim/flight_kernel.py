@@ -1,0 +1,118 @@
+"""The per-physics-step airframe wrench, compiled (numba): the runner's hot path.
+
+``airframe_wrench`` does in one compiled call what ``Runner._advance`` did
+in Python floats before every ``mj_step``: the body rotation from the free
+joint's quaternion, the air-relative velocity in FLU body axes, the
+coefficient model of ``uavsim.aerodynamics.AeroModel.forces_moments``
+(B&M eqs 4.9-4.19, same formulas in the same order), the propeller thrust
+T = k (k_m^2 delta_t^2 - Va^2) of ``uavsim.propulsion`` (B&M 4.18, zero
+when negative), and the world-frame force and moment written into
+``xfrc_applied`` of the airframe body. ``AeroModel.forces_moments`` stays
+the readable reference; ``tests/test_flight_kernel.py`` checks the two
+agree to 1e-12.
+
+Layout of ``consts`` (``pack_constants``): the 39 entries of
+``AeroModel._c``, then wind (east, north, up) [m/s], the thrust constant
+0.5 rho S_prop C_prop [kg/m] and the motor constant k_m [m/s].
+``controls`` holds (elevator, aileron, rudder [rad], throttle [0..1]).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_EXP_MAX = 700.0
+N_AERO = 39
+N_CONSTS = N_AERO + 5
+
+
+def pack_constants(aero_constants: tuple, wind_mps: tuple, thrust_k: float, k_motor_mps: float) -> np.ndarray:
+    """The ``consts`` vector of ``airframe_wrench`` (see the module docstring)."""
+    if len(aero_constants) != N_AERO:
+        raise ValueError(f"pack_constants.aero_constants: {len(aero_constants)} values: must be {N_AERO}")
+    return np.array((*aero_constants, *wind_mps, thrust_k, k_motor_mps), dtype=np.float64)
+
+
+@numba.njit(cache=True)
+def airframe_wrench(qpos: np.ndarray, qvel: np.ndarray, c: np.ndarray, controls: np.ndarray,
+                    xfrc: np.ndarray) -> float:
+    """Write the world-frame aerodynamic + thrust force and moment [N, N m] into ``xfrc`` (6).
+
+    qpos: free-joint (x, y, z, qw, qx, qy, qz); qvel: (vx, vy, vz, p, q, r),
+    body rates in FLU. Returns z [m] (for the runner's ground check).
+    """
+    qw, qx, qy, qz = qpos[3], qpos[4], qpos[5], qpos[6]
+    vx, vy, vz, p, q, r = qvel[0], qvel[1], qvel[2], qvel[3], qvel[4], qvel[5]
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    xy, xz, yz = qx * qy, qx * qz, qy * qz
+    wx, wy, wz = qw * qx, qw * qy, qw * qz
+    R0, R1, R2 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)
+    R3, R4, R5 = 2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)
+    R6, R7, R8 = 2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)
+    ax, ay, az = vx - c[N_AERO], vy - c[N_AERO + 1], vz - c[N_AERO + 2]
+    u = R0 * ax + R3 * ay + R6 * az
+    v = R1 * ax + R4 * ay + R7 * az
+    w = R2 * ax + R5 * ay + R8 * az
+    de, da, dr, throttle = controls[0], controls[1], controls[2], controls[3]
+
+    rho, S, b, ch, M, a0, pieAR = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    CL0, CLa, CLq, CLde, CDp, CDq, CDde = c[7], c[8], c[9], c[10], c[11], c[12], c[13]
+    Cm0, Cma, Cmq, Cmde = c[14], c[15], c[16], c[17]
+    CY0, CYb, CYp, CYr, CYda, CYdr = c[18], c[19], c[20], c[21], c[22], c[23]
+    Cl0, Clb, Clp, Clr, Clda, Cldr = c[24], c[25], c[26], c[27], c[28], c[29]
+    Cn0, Cnb, Cnp, Cnr, Cnda, Cndr = c[30], c[31], c[32], c[33], c[34], c[35]
+    rx, ry, rz = c[36], c[37], c[38]
+    # air velocity at the reference point, FLU, then FRD
+    uf = u + q * rz - r * ry
+    vf = -(v + r * rx - p * rz)
+    wf = -(w + p * ry - q * rx)
+    va2 = uf * uf + vf * vf + wf * wf
+    Fx = Fy = Fz = Mx = My = Mz = 0.0
+    if va2 >= 1e-6:
+        va = math.sqrt(va2)
+        pf, qf, rf = p, -q, -r
+        alpha = math.atan2(wf, uf)
+        sb = vf / va
+        beta = math.asin(sb if -1.0 < sb < 1.0 else (1.0 if sb > 0 else -1.0))
+        qS = 0.5 * rho * va2 * S
+        x1 = -M * (alpha - a0)
+        x2 = M * (alpha + a0)
+        e1 = math.exp(x1 if x1 < _EXP_MAX else _EXP_MAX)
+        e2 = math.exp(x2 if x2 < _EXP_MAX else _EXP_MAX)
+        sig = (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        cl_lin = CL0 + CLa * alpha
+        flat = 2.0 * sa * sa * ca
+        if alpha < 0.0:
+            flat = -flat
+        cl = (1.0 - sig) * cl_lin + sig * flat
+        cd = CDp + cl_lin * cl_lin / pieAR
+        hc = 0.5 * ch / va
+        hb = 0.5 * b / va
+        lift = qS * (cl + CLq * hc * qf + CLde * de)
+        drag = qS * (cd + CDq * hc * qf + CDde * (de if de >= 0.0 else -de))
+        fx = -drag * ca + lift * sa
+        fz = -drag * sa - lift * ca
+        bp, br = hb * pf, hb * rf
+        fy = qS * (CY0 + CYb * beta + CYp * bp + CYr * br + CYda * da + CYdr * dr)
+        ml = qS * b * (Cl0 + Clb * beta + Clp * bp + Clr * br + Clda * da + Cldr * dr)
+        mm = qS * ch * (Cm0 + Cma * alpha + Cmq * hc * qf + Cmde * de)
+        mn = qS * b * (Cn0 + Cnb * beta + Cnp * bp + Cnr * br + Cnda * da + Cndr * dr)
+        Fx, Fy, Fz = fx, -fy, -fz
+        Mx = ml + ry * Fz - rz * Fy
+        My = -mm + rz * Fx - rx * Fz
+        Mz = -mn + rx * Fy - ry * Fx
+    kd = c[N_AERO + 4] * throttle
+    t = c[N_AERO + 3] * (kd * kd - (u * u + v * v + w * w))
+    if t > 0.0:
+        Fx += t
+    xfrc[0] = R0 * Fx + R1 * Fy + R2 * Fz
+    xfrc[1] = R3 * Fx + R4 * Fy + R5 * Fz
+    xfrc[2] = R6 * Fx + R7 * Fy + R8 * Fz
+    xfrc[3] = R0 * Mx + R1 * My + R2 * Mz
+    xfrc[4] = R3 * Mx + R4 * My + R5 * Mz
+    xfrc[5] = R6 * Mx + R7 * My + R8 * Mz
+    return qpos[2]
