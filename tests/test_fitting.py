@@ -216,3 +216,35 @@ def test_new_config_fields_are_validated():
                      (dict(coverage_margin_max_rel=-0.1), "coverage_margin_max_rel")):
         with pytest.raises(ValueError, match=f"FitConfig.{name}"):
             FitConfig(**kw)
+
+
+def test_compiled_residuals_agree_with_the_numpy_reference():
+    """fit_kernel.residuals_one (what the solver uses) = _Problem.residuals_batch to 1e-12 (relative),
+    in every mode (normal / along-beam hits, circular tie, safe depth), with silhouettes."""
+    from sensors.shapes import fitting as F
+
+    truth = Superellipsoid(3.0, 2.5, 3.5, 4, 4, 4, center_m=(20.0, -10.0, 8.0), yaw_rad=0.4)
+    rng = np.random.default_rng(1)
+    o = np.array([60.0, 30.0, 9.0])
+    pts = scan_superellipsoid(truth, o, 200, 0.07, rng)
+    cfg = FitConfig(range_sigma_m=0.07)
+    org = np.broadcast_to(o, pts.shape).copy()
+    inv = np.zeros(len(pts), int)
+    prob = F._Problem(pts, org, cfg, F._silhouette_rays(pts, org, inv, cfg), (pts, org, inv))
+    assert prob.n_sil > 0
+    for safe in (False, True):
+        if safe:
+            prob.use_safe_mode()
+        for mode in ("normal", "beam"):
+            for tie in (0.0, 200.0):
+                prob.hit_mode, prob.tie_weight = mode, tie
+                for _ in range(5):
+                    th = np.concatenate([np.asarray(truth.center_m) + rng.normal(0, 0.5, 3),
+                                         np.log(truth.sizes_m) + rng.normal(0, 0.2, 3),
+                                         [0.4 + rng.normal(0, 0.2)], rng.uniform(1, 6, 2)])
+                    h = 1e-6 * np.maximum(1.0, np.abs(th))
+                    ref = prob.residuals_batch(np.vstack([th, th + np.diag(h)]))
+                    r = prob.residuals(th)
+                    assert np.all(np.abs(r - ref[0]) <= 1e-12 * (1.0 + np.abs(ref[0])))
+                    jac_ref = ((ref[1:] - ref[0]) / h[:, None]).T
+                    assert np.allclose(prob.jacobian(th), jac_ref, rtol=1e-6, atol=1e-6)

@@ -101,6 +101,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from sensors.shapes.fit_kernel import jacobian_fd, residuals_one
 from sensors.shapes.reconstruction import reconstruct_box
 from sensors.shapes.superellipsoid import Superellipsoid, superellipsoid_volume
 
@@ -295,6 +296,9 @@ def _fibonacci_sphere(n: int) -> np.ndarray:
 
 
 _SPHERE = _fibonacci_sphere(400)
+with np.errstate(divide="ignore"):
+    _SPHERE_LOG = np.log(np.abs(_SPHERE))  # for the compiled support function: |n|^(1/e) = exp(log|n| / e)
+_SPHERE_SIGN = np.sign(_SPHERE)
 
 
 def _check_inputs(points, origins) -> tuple[np.ndarray, np.ndarray]:
@@ -322,10 +326,9 @@ def _silhouette_rays(pts, org, inv, cfg: FitConfig, offset_spacings: float | Non
     ``inv`` (N,) labels the scan of each return (its beam pattern).
     """
     out_o, out_d, out_s = [], [], []
-    for g in np.unique(inv):
+    groups, counts = np.unique(inv, return_counts=True)
+    for g in groups[counts >= 6]:  # (a closed-loop cloud has one origin per return: no scan qualifies)
         idx = np.flatnonzero(inv == g)
-        if len(idx) < 6:
-            continue
         o = org[idx[0]]
         d = pts[idx] - o
         rng_ = np.linalg.norm(d, axis=1)
@@ -412,6 +415,7 @@ class _Problem:
         self.tie_weight = 0.0
         self.hit_mode = cfg.hit_residual  # "normal" or "beam" (see FitConfig.hit_residual)
         self.n_hit, self.n_fs = len(pts), len(self.fs_tmax)
+        self.n_res = self.n_hit + self.n_fs + self.n_sil + 2 + (3 if cfg.size_prior_log_sigma > 0 else 0)
 
     def use_safe_mode(self) -> None:
         """Switch to the safe shape: depth prior at ``safe_depth_to_width``, silhouette at its bound."""
@@ -530,8 +534,25 @@ class _Problem:
         g = ((dd[1:] - dd[0]) / h)[cols]
         return float(math.sqrt(max(g @ np.linalg.solve(info, g), 0.0)))
 
+    def _kernel_args(self) -> tuple:
+        """The current settings as the arguments of the compiled residual (``fit_kernel``)."""
+        cfg = self.cfg
+        c = np.ascontiguousarray
+        return (self.pts, self.dirs, self.hit_mode == "beam", float(cfg.beam_min_cos), int(cfg.beam_steps),
+                float(cfg.beam_reach_sigmas * self.sig), self.fs_org, self.fs_dir, self.fs_tmax,
+                bool(cfg.free_space_closest_approach), float(cfg.free_space_weight), c(self.sil_o, dtype=float),
+                c(self.sil_d, dtype=float), c(self.sil_sigma, dtype=float), float(cfg.silhouette_weight),
+                bool(cfg.silhouette_hinge), float(self.tie_weight), self.view, _SPHERE_LOG, _SPHERE_SIGN,
+                float(self.depth_weight), float(self.depth_ratio * self.width), math.log(cfg.size_prior_m),
+                float(cfg.size_prior_log_sigma), float(self.sig))
+
     def residuals(self, th: np.ndarray) -> np.ndarray:
-        r = self.residuals_batch(th[None, :])[0]
+        if self.cfg.distance_refinements:  # the foot-point refinement exists in the numpy reference only
+            r = self.residuals_batch(th[None, :])[0]
+        else:
+            args = self._kernel_args()
+            r = np.empty(self.n_res)
+            residuals_one(np.asarray(th, dtype=float), *args, r)
         self._last = (th.copy(), self.hit_mode, self.depth_ratio, self.tie_weight, self.sil_o, r)
         return r
 
@@ -541,8 +562,13 @@ class _Problem:
         The residual at ``th`` itself is reused when ``residuals`` was just
         called there with the same settings (least_squares always does).
         """
-        h = 1e-6 * np.maximum(1.0, np.abs(th))
         last = getattr(self, "_last", None)
+        if not self.cfg.distance_refinements:
+            fresh = not (last is not None and np.array_equal(last[0], th) and last[1] == self.hit_mode
+                         and last[2] == self.depth_ratio and last[3] == self.tie_weight and last[4] is self.sil_o)
+            r0 = self.residuals(th) if fresh else last[5]
+            return jacobian_fd(np.asarray(th, dtype=float), r0, *self._kernel_args())
+        h = 1e-6 * np.maximum(1.0, np.abs(th))
         if (last is not None and np.array_equal(last[0], th) and last[1] == self.hit_mode
                 and last[2] == self.depth_ratio and last[3] == self.tie_weight and last[4] is self.sil_o):
             r0 = last[5]
