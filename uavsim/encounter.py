@@ -166,11 +166,15 @@ _RANGE_FRAMES = (Frame.SPHERICAL,)
 class StageTimer:
     """perf_counter accumulators per stage name: seconds and calls."""
 
-    def __init__(self) -> None:
+    def __init__(self, enabled: bool = True) -> None:
+        self.enabled = enabled
         self.seconds: dict[str, float] = {}
         self.calls: dict[str, int] = {}
 
     def wrap(self, name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        """``fn`` timed under ``name``; ``fn`` itself when the timer is disabled."""
+        if not self.enabled:
+            return fn
         self.seconds.setdefault(name, 0.0)
         self.calls.setdefault(name, 0)
         pc = time.perf_counter
@@ -680,7 +684,8 @@ class EncounterResult:
     ``trajectory``: the runner's log columns (uavsim.trajectory.COLUMNS);
     ``detections``: every delivered Detection (when recorded);
     ``tracks``: rows (t_s, track_id, x, y, z, vx, vy, vz, radius_m, fitted, sigma_pos_m)
-    at each planning tick; ``timing_s``: perf_counter seconds per stage.
+    at each planning tick; ``timing_s``: perf_counter seconds per stage (empty for a run with
+    record=False and profile=False: sweeps skip the stage timers).
     """
 
     scenario: Scenario
@@ -735,7 +740,7 @@ def build(s: Scenario, seeds: np.random.SeedSequence | None = None, *, record: b
           profile: bool = False) -> tuple[World, Runner, ClosedLoop, StageTimer]:
     """World, runner and closed loop of a scenario, ready to run."""
     seeds = seeds if seeds is not None else seed_sequence(s)
-    timer = StageTimer()
+    timer = StageTimer(enabled=record or profile)  # sweeps (record=False) skip the stage timers
     world = build_world(obstacle_truths(s), airframe=str(airframe_xml_path(s.aircraft.airframe)),
                         initial_position_m=tuple(s.aircraft.start_position_m),
                         timestep_s=s.simulation.physics_dt_s)
