@@ -64,6 +64,8 @@ import numpy as np
 
 from sensors.detection import Detection, Frame
 from sensors.tracking import kalman
+from sensors.tracking.kernels import los_update as kernels_los_update
+from sensors.tracking.kernels import mucm_world as kernels_mucm_world
 from sensors.tracking.validation import check_finite, check_positive, check_spd, check_time_step
 
 
@@ -271,12 +273,11 @@ def spherical_sigmas(owner: str, det: Detection) -> tuple[float, float, float]:
     """(sigma_r [m], sigma_az [rad], sigma_el [rad]) of a SPHERICAL detection, validated."""
     if det.frame is not Frame.SPHERICAL:
         raise ValueError(f"{owner}.detection.frame = {det.frame}: must be Frame.SPHERICAL")
-    check_finite(owner, "detection.value", det.value)
-    if det.value[0] <= 0.0:
-        raise ValueError(f"{owner}.detection.value[0] (range) = {det.value[0]!r}: must be > 0 m")
+    r = check_finite(owner, "detection.value", det.value)[0]
+    if r <= 0.0:
+        raise ValueError(f"{owner}.detection.value[0] (range) = {r!r}: must be > 0 m")
     cov = check_spd(owner, "detection.covariance", det.covariance, 3)
-    d = np.sqrt(np.diag(cov))
-    return float(d[0]), float(d[1]), float(d[2])
+    return math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1]), math.sqrt(cov[2, 2])
 
 
 class ConvertedMeasurementFilter:
@@ -376,11 +377,10 @@ class ConvertedMeasurementFilter:
     def update(self, detection: Detection) -> None:
         """Measurement update (the filter must already be predicted to detection.t_s)."""
         if self.conversion is Conversion.LOS_EKF and detection.frame is Frame.SPHERICAL:
-            from sensors.tracking.los_ekf import los_update
-
-            sig = spherical_sigmas("ConvertedMeasurementFilter", detection)
-            self.x, self.P = los_update(
-                self.x, self.P, detection.value, sig, detection.sensor_position_m, detection.sensor_rotation
+            sr, sa, se = spherical_sigmas("ConvertedMeasurementFilter", detection)
+            self.x, self.P = kernels_los_update(  # los_ekf.los_update of one track
+                self.x, self.P, _f64(detection.value), sr, sa, se,
+                _f64(detection.sensor_position_m), _f64(detection.sensor_rotation),
             )
         else:
             z, R = self.world_measurement(detection)
@@ -422,42 +422,32 @@ def world_conversion(
     return pos + (rot @ z_s[..., None])[..., 0], rot @ R_s @ rot_t
 
 
-def _world_mucm_single(det: Detection) -> tuple[np.ndarray, np.ndarray]:
-    """``world_conversion(Conversion.MUCM, [det])`` for one detection, in plain floats (the gate's hot path).
+def world_mucm(det: Detection) -> tuple[np.ndarray, np.ndarray]:
+    """MUCM converted measurement of one SPHERICAL detection in the world: (z (3,) [m], R (3, 3) [m^2]).
 
-    The same algebra as ``mucm`` (``unbiased_point`` and
-    ``averaged_cov_given_truth`` with the truth spread by the measurement
-    noise), written out: tests/test_tracking_converted.py checks it against
-    the array version.
+    The gate's hot path: validated like ``world_conversion``, then the compiled
+    kernels.mucm_world (the algebra of ``mucm`` written out in scalars, rotated to the
+    world); tests/test_tracking_converted.py checks it against the array version.
     """
-    val = check_finite("world_conversion", "detection.value", det.value)
-    r, az, el = float(val[0]), float(val[1]), float(val[2])
+    if det.frame is not Frame.SPHERICAL:
+        raise ValueError(f"world_conversion.detection.frame = {det.frame}: must be Frame.SPHERICAL")
+    r, az, el = check_finite("world_conversion", "detection.value", det.value).tolist()
     if r <= 0.0:
         raise ValueError(f"world_conversion.detection.value[0] (range) = {r!r}: must be > 0 m")
     cov = check_spd("world_conversion", "detection.covariance", det.covariance, 3)
     sr, sa, se = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1]), math.sqrt(cov[2, 2])
-    la, le = math.exp(-0.5 * sa * sa), math.exp(-0.5 * se * se)
-    sxy, sz = 1.0 / (la * le), 1.0 / le
-    ca, s_a, ce, s_e = math.cos(az), math.sin(az), math.cos(el), math.sin(el)
-    c2a, s2a, c2e, s2e = math.cos(2 * az), math.sin(2 * az), math.cos(2 * el), math.sin(2 * el)
-    z_s = np.array((sxy * r * ce * ca, sxy * r * ce * s_a, sz * r * s_e))
-    la2, le2 = la * la, le * le
-    la4, le4 = la2 * la2, le2 * le2
-    la8, le8 = la4 * la4, le4 * le4
-    r2, sr2 = r * r, sr * sr
+    return kernels_mucm_world(r, az, el, sr, sa, se, _f64(det.sensor_position_m), _f64(det.sensor_rotation))
 
-    def moments(R2, A1c, A1s, A2c, A2s, E2c, E2s):
-        ce2 = 0.5 * (1.0 + E2c)
-        xx, yy, zz = R2 * 0.5 * (1.0 + A2c) * ce2, R2 * 0.5 * (1.0 - A2c) * ce2, R2 * 0.5 * (1.0 - E2c)
-        return xx, yy, zz, R2 * 0.5 * A2s * ce2, R2 * 0.5 * A1c * E2s, R2 * 0.5 * A1s * E2s
 
-    m = moments(r2 + sr2 + sr2, la2 * ca, la2 * s_a, la8 * c2a, la8 * s2a, le8 * c2e, le8 * s2e)
-    p = moments(r2 + sr2, la * ca, la * s_a, la4 * c2a, la4 * s2a, le4 * c2e, le4 * s2e)
-    xx, yy, zz = sxy * sxy * m[0] - p[0], sxy * sxy * m[1] - p[1], sz * sz * m[2] - p[2]
-    xy, xz, yz = sxy * sxy * m[3] - p[3], sxy * sz * m[4] - p[4], sxy * sz * m[5] - p[5]
-    R_s = np.array(((xx, xy, xz), (xy, yy, yz), (xz, yz, zz)))
-    rot = det.sensor_rotation
-    return (det.sensor_position_m + rot @ z_s)[None, :], (rot @ R_s @ rot.T)[None, :, :]
+def _f64(a: np.ndarray) -> np.ndarray:
+    """a as a C-contiguous float64 array (the layout the compiled kernels are built for)."""
+    return a if a.dtype == np.float64 and a.flags.c_contiguous else np.ascontiguousarray(a, dtype=float)
+
+
+def _world_mucm_single(det: Detection) -> tuple[np.ndarray, np.ndarray]:
+    """``world_conversion(Conversion.MUCM, [det])`` for one detection: ``world_mucm`` with a leading axis."""
+    z, R = world_mucm(det)
+    return z[None, :], R[None, :, :]
 
 
 def batch_update(filters: list[ConvertedMeasurementFilter], detections: list[Detection]) -> None:

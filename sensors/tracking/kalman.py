@@ -20,6 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from sensors.detection import Detection, Frame
+from sensors.tracking.kernels import cv_predict
 from sensors.tracking.validation import check_finite, check_positive, check_spd, check_time_step
 
 _I3 = np.eye(3)
@@ -79,7 +80,13 @@ def process_noise(dt_s: float, q_psd: float) -> np.ndarray:
 
 
 def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q_psd: float) -> tuple[np.ndarray, np.ndarray]:
-    """Kalman prediction (eqs 4.4-4.5) over dt_s [s]; x (..., 6), P (..., 6, 6)."""
+    """Kalman prediction (eqs 4.4-4.5) over dt_s [s]; x (..., 6), P (..., 6, 6).
+
+    One track (x (6,), P (6, 6), float64) takes the compiled ``kernels.cv_predict`` (the same
+    algebra written by blocks); a stack takes ``F P F^T + Q`` with arrays.
+    """
+    if x.ndim == 1 and P.ndim == 2 and x.dtype == np.float64 and P.dtype == np.float64:
+        return cv_predict(x, P, float(dt_s), float(q_psd))
     F = transition(dt_s)
     return x @ F.T, F @ P @ F.T + process_noise(dt_s, q_psd)
 
@@ -197,20 +204,15 @@ class CVKalmanFilter:
 
 
 def batch_predict(filters: list, t_s: float) -> None:
-    """Predict many CV filters (objects with x, P, t_s, q_psd) to t_s with stacked arrays.
+    """Predict many CV filters (objects with x, P, t_s, q_psd) to t_s; equals ``f.predict(t_s)`` on each.
 
-    Filters are grouped by (time step, q_psd); the result equals calling
-    ``f.predict(t_s)`` on each.
+    One by one with the compiled single-track kernel: for the few tracks of an encounter
+    that is cheaper than stacking (stack x and P yourself and call ``predict`` for many).
     """
-    groups: dict[tuple[float, float], list] = {}
     for f in filters:
         dt = check_time_step(type(f).__name__, t_s - f.t_s)
         if dt > 0.0:
-            groups.setdefault((dt, f.q_psd), []).append(f)
-        f.t_s = float(t_s)
-    for (dt, q), fs in groups.items():
-        X, P = predict(np.array([f.x for f in fs]), np.array([f.P for f in fs]), dt, q)
-        for f, x, p in zip(fs, X, P):
-            f.x, f.P = x, p
+            f.x, f.P = predict(f.x, f.P, dt, f.q_psd)
             if hasattr(f, "_cache"):
                 f._cache = None
+        f.t_s = float(t_s)

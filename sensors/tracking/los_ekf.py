@@ -44,16 +44,15 @@ along-range coordinate of the true line of sight; it fades as P_perp
 shrinks. At the nominal 1.5 mrad the update is the EKF's.
 
 The thesis has no 2-D counterpart (it uses the converted filters). All
-functions broadcast over leading dimensions; one track (x (6,)) takes a
-faster path with the same algebra.
+functions broadcast over leading dimensions; one track (x (6,)) takes the
+compiled kernels.los_update, the same algebra in scalar loops.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from sensors.tracking import kernels
 from sensors.tracking.converted import cartesian_to_spherical, spherical_jacobian
 
 
@@ -114,46 +113,6 @@ def range_update(x, P, r_meas, sigma_r, sensor_position):
     return x_new, 0.5 * (P_new + np.swapaxes(P_new, -1, -2))
 
 
-def _los_update_single(x, P, z, sig, sensor_position, rotation):
-    """``los_update`` for one track (x (6,), P (6, 6)): the same algebra with fewer array calls."""
-    rot = np.asarray(rotation, dtype=float)
-    xs, ys, zs = (rot.T @ (x[:3] - sensor_position)).tolist()
-    rho2 = xs * xs + ys * ys
-    rho = math.sqrt(rho2)
-    r2 = rho2 + zs * zs
-    nu_a = z[1] - math.atan2(ys, xs)
-    nu_a = (nu_a + math.pi) % (2.0 * math.pi) - math.pi
-    nu = np.array([nu_a, z[2] - math.atan2(zs, rho)])
-    J = np.array([[-ys / rho2, xs / rho2, 0.0], [-xs * zs / (r2 * rho), -ys * zs / (r2 * rho), rho / r2]])
-    Hp = J @ rot.T
-    PHt = P[:, :3] @ Hp.T
-    (a, b), (c, d) = (Hp @ PHt[:3]).tolist()
-    a += sig[1] * sig[1]
-    d += sig[2] * sig[2]
-    det = a * d - b * c
-    K = PHt @ np.array([[d / det, -b / det], [-c / det, a / det]])
-    x = x + K @ nu
-    P = P - K @ PHt.T
-    P = 0.5 * (P + P.T)
-    # Range, second order, gain along the line of sight (see range_update).
-    dv = x[:3] - sensor_position
-    r = math.sqrt(float(dv @ dv))
-    u = dv / r
-    Ppp = P[:3, :3]
-    Pu = Ppp @ u
-    uPu = float(u @ Pu)
-    P_perp = Ppp - np.outer(u, Pu) - np.outer(Pu, u) + uPu * np.outer(u, u)
-    nu_r = z[0] - (r + 0.5 * (np.trace(Ppp) - uPu) / r)
-    var = sig[0] * sig[0] + 0.5 * float(np.sum(P_perp * P_perp)) / (r * r)
-    PH = P[:, :3] @ u
-    S = uPu + var
-    Kp = np.concatenate([u * (float(u @ PH[:3]) / S), u * (float(u @ PH[3:]) / S)])
-    x = x + Kp * nu_r
-    KPH = np.outer(Kp, PH)
-    P = P - KPH - KPH.T + S * np.outer(Kp, Kp)
-    return x, 0.5 * (P + P.T)
-
-
 def los_update(x, P, z, sigmas, sensor_position, rotation):
     """Line-of-sight EKF update with a radar measurement z = (r, az, el).
 
@@ -167,6 +126,8 @@ def los_update(x, P, z, sigmas, sensor_position, rotation):
     z = np.asarray(z, dtype=float)
     sigmas = np.asarray(sigmas, dtype=float)
     if x.ndim == 1 and z.ndim == 1 and sigmas.ndim == 1 and np.ndim(rotation) == 2:
-        return _los_update_single(x, P, z.tolist(), sigmas.tolist(), np.asarray(sensor_position, dtype=float), rotation)
+        sr, sa, se = sigmas.tolist()
+        return kernels.los_update(np.asarray(x, dtype=float), np.asarray(P, dtype=float), z, sr, sa, se,
+                                  np.asarray(sensor_position, dtype=float), np.asarray(rotation, dtype=float))
     x, P = angle_update(x, P, z[..., 1:], sigmas[..., 1], sigmas[..., 2], sensor_position, rotation)
     return range_update(x, P, z[..., 0], sigmas[..., 0], sensor_position)

@@ -19,9 +19,12 @@ every sensor's field of view); a confirmed track is deleted after
 track predicted to it, while the filters stay at their last measurement
 time, so detections that arrive late (time stamped t_s, delivered at
 t_s + latency) still update them in order. Detections older than a track's
-last update (true out-of-sequence) are not used for that track. Speed: the Cartesian-state filters (linear CV KF and the
-converted-measurement filters) are predicted, gated and updated together
-with stacked arrays (kalman.batch_predict, converted.batch_update); other
+last update (true out-of-sequence) are not used for that track. Speed: a
+batch of one detection with Cartesian-state filters only (linear CV KF and
+converted-measurement filters: every sensor tick of the closed loop) takes
+``_update_one``, per-track compiled kernels (sensors.tracking.kernels) and
+no cost matrix; larger batches gate the Cartesian-state filters together
+with stacked arrays and update them with converted.batch_update; other
 filters one by one.
 """
 
@@ -37,7 +40,10 @@ import numpy as np
 from sensors.detection import Detection, Frame
 from sensors.tracking.association import chi2_threshold, chi2_thresholds, gnn_associate, mahalanobis_costs
 from sensors.tracking import kalman
-from sensors.tracking.converted import Conversion, ConvertedMeasurementFilter, batch_update, world_conversion
+from sensors.tracking.converted import (
+    Conversion, ConvertedMeasurementFilter, batch_update, world_conversion, world_mucm,
+)
+from sensors.tracking.kernels import gate_d2
 from sensors.tracking.kalman import CVKalmanFilter
 from sensors.tracking.track import Track, TrackFilter
 from sensors.tracking.validation import check_finite, check_positive, check_spd
@@ -149,6 +155,13 @@ class TrackManager:
 
     def _update_group(self, t: float, dets: list[Detection]) -> None:
         live = [e for e in self._entries if e.filter.t_s <= t]
+        if len(dets) == 1 and all(isinstance(e.filter, _CARTESIAN) for e in live):
+            self._update_one(t, live, dets[0])
+        else:
+            self._update_many(t, live, dets)
+
+    def _update_many(self, t: float, live: list[_Entry], dets: list[Detection]) -> None:
+        """Predict ``live`` to t, gate them against ``dets`` with a cost matrix, GNN, update, initiate."""
         cart = [e for e in live if isinstance(e.filter, _CARTESIAN)]
         other = [e for e in live if not isinstance(e.filter, _CARTESIAN)]
         kalman.batch_predict([e.filter for e in cart], t)
@@ -192,6 +205,35 @@ class TrackManager:
                     new.append(e)
         self._prune()
 
+    def _update_one(self, t: float, live: list[_Entry], det: Detection) -> None:
+        """``_update_group`` for one detection and Cartesian-state tracks only (every sensor tick of
+        one return): the same prediction, gate, nearest-neighbour pick, update and initiation,
+        with per-track floats instead of cost matrices (one detection: GNN = cheapest gated track)."""
+        kalman.batch_predict([e.filter for e in live], t)
+        self.t_s = max(self.t_s, t)
+        d2 = self._costs_one(live, det) if live else []
+        gate = chi2_threshold(self.gate_probability, 3)
+        best, best_d2 = -1, math.inf
+        for i, v in enumerate(d2):
+            if v <= gate and v < best_d2:  # the first of equal minima, as np.argmin
+                best, best_d2 = i, v
+        for i, e in enumerate(live):
+            if i != best:
+                e.coasting = True
+        if best >= 0:
+            e = live[best]
+            e.filter.update(det)  # for one track batch_update is f.update
+            e.t_last_update_s = t
+            e.n_updates += 1
+            e.coasting = False
+            if e.n_updates >= self.confirm_updates:
+                e.confirmed = True
+        else:
+            excl = chi2_threshold(self.exclusion_probability, 3)
+            if not any(v <= excl for v in d2):
+                self._start(det)
+        self._prune()
+
     def _join_new_track(self, new: list[_Entry], det: Detection) -> bool:
         """A detection of this batch near a track started from an earlier one of the batch joins it."""
         for e in new:
@@ -219,8 +261,6 @@ class TrackManager:
         filters (EKF, camera) gate in their own measurement space.
         """
         n_c, n_d = len(cart), len(dets)
-        if n_d == 1 and n_c and not other:
-            return TrackManager._costs_one(cart, dets[0])
         d2 = np.full((n_c, n_d), np.inf)
         dim = np.full((n_c, n_d), 3, dtype=int)
         if n_c and n_d:
@@ -253,29 +293,27 @@ class TrackManager:
         return d2, dim
 
     @staticmethod
-    def _costs_one(cart: list[_Entry], det: Detection) -> tuple[np.ndarray, np.ndarray]:
-        """``_costs`` for one detection and Cartesian-state tracks only (the common case: every
-        sensor tick of one detection), track by track with 3x3 adjugate inverses."""
-        d2 = np.full((len(cart), 1), np.inf)
-        dim = np.full((len(cart), 1), 3, dtype=int)
+    def _costs_one(cart: list[_Entry], det: Detection) -> list[float]:
+        """d^2 of one detection against each Cartesian-state track (inf where a track cannot use it),
+        gated in world Cartesian coordinates as in ``_costs`` (kernels.gate_d2: 3x3 adjugate inverse)."""
         frame = det.frame
         if frame is Frame.SPHERICAL:
-            z, R = world_conversion(Conversion.MUCM, [det])
-            z, R = z[0], R[0]
-        elif frame in (Frame.WORLD, Frame.WORLD_STATE):
-            z = check_finite("TrackManager", "detection.value", det.value)[:3]
-            R = check_spd("TrackManager", "detection.covariance", det.covariance)[:3, :3]
+            z, R = world_mucm(det)
+        elif frame is Frame.WORLD or frame is Frame.WORLD_STATE:
+            z = np.ascontiguousarray(check_finite("TrackManager", "detection.value", det.value)[:3])
+            R = np.ascontiguousarray(check_spd("TrackManager", "detection.covariance", det.covariance)[:3, :3])
         else:
-            return d2, dim
+            return [math.inf] * len(cart)
         radar_ok = frame is Frame.SPHERICAL or frame is Frame.WORLD
         linear_ok = frame is Frame.WORLD or frame is Frame.WORLD_STATE
-        inv3 = kalman.inv3
-        for i, e in enumerate(cart):
-            if not (radar_ok if isinstance(e.filter, ConvertedMeasurementFilter) else linear_ok):
-                continue
-            nu = z - e.filter.x[:3]
-            d2[i, 0] = float(nu @ inv3(e.filter.P[:3, :3] + R) @ nu)
-        return d2, dim
+        out = []
+        for e in cart:
+            f = e.filter
+            if radar_ok if isinstance(f, ConvertedMeasurementFilter) else linear_ok:
+                out.append(gate_d2(z, R, f.x, f.P))
+            else:
+                out.append(math.inf)
+        return out
 
     def _start(self, det: Detection) -> _Entry | None:
         f = self.filter_factory(det)
