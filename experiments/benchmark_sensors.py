@@ -105,7 +105,7 @@ def bench_count(n: int, seed: int, repeats: int) -> dict:
     idx, _, _ = radar.candidates(t, pose, world)
     # record every MuJoCo query one radar update makes, then replay them bare
     trace = []
-    names = ("fan", "nearest_points", "ray", "fan_list", "nearest_points_list", "fan_buffer")
+    names = ("fan", "nearest_points", "ray", "fan_list", "nearest_points_list", "fan_buffer", "probe_distances")
     saved = {k: getattr(rc, k) for k in names}
     rc.ray = lambda o, u, tt, unit=False: (trace.append(("ray", np.array(o), np.array(u, float), None)),
                                            saved["ray"](o, u, tt, unit))[1]
@@ -117,6 +117,8 @@ def bench_count(n: int, seed: int, repeats: int) -> dict:
                                                  saved["fan_buffer"](o, n_, tt, cutoff_m))[1]
     rc.nearest_points = lambda o, g, tt, dm: (trace.append(("near", np.array(o), np.asarray(g, int), dm)),
                                               saved["nearest_points"](o, g, tt, dm))[1]
+    rc.probe_distances = lambda g, dm, out_, rows_: (trace.append(("near", pose.position_m.copy(), np.asarray(g, int),
+                                                                   float(dm))), saved["probe_distances"](g, dm, out_, rows_))[1]
     rc.nearest_points_list = lambda o, g, tt, dm: (trace.append(("near", np.array(o), np.asarray(g, int), dm)),
                                                    saved["nearest_points_list"](o, g, tt, dm))[1]
     radar.measure(t, pose, world)

@@ -39,12 +39,46 @@ from contextlib import contextmanager
 from typing import Callable
 
 import mujoco
+import numba
 import numpy as np
 
 __all__ = ["RayCaster", "group_mask"]
 
 _MESH = int(mujoco.mjtGeom.mjGEOM_MESH)
 _SHIFT_MAX = 8   # up to this many movers, single rays test each mover (no MjData writes)
+
+
+@numba.njit(cache=True)
+def _hold_linear(xp, xi, saved_g, saved_b, A, V, off, t):   # pragma: no cover - compiled
+    """Save the mover geom / body positions, then place the geoms at A + V t and the bodies at
+    A + V t + off (the same arithmetic as the numpy path)."""
+    for i in range(A.shape[0]):
+        for c in range(3):
+            saved_g[i, c] = xp[i, c]
+            saved_b[i, c] = xi[i, c]
+            g = A[i, c] + V[i, c] * t
+            xp[i, c] = g
+            xi[i, c] = g + off[i, c]
+
+
+@numba.njit(cache=True)
+def hold_kernel(xp, xi, S, AVO, t):   # pragma: no cover - compiled
+    """``RayCaster.hold`` for compiled callers (arguments from ``RayCaster.hold_parts``)."""
+    _hold_linear(xp, xi, S[0], S[1], AVO[0], AVO[1], AVO[2], t)
+
+
+@numba.njit(cache=True)
+def restore_kernel(xp, xi, S):   # pragma: no cover - compiled
+    """``RayCaster.release`` for compiled callers."""
+    _restore2(xp, xi, S[0], S[1])
+
+
+@numba.njit(cache=True)
+def _restore2(xp, xi, saved_g, saved_b):   # pragma: no cover - compiled
+    for i in range(xp.shape[0]):
+        for c in range(3):
+            xp[i, c] = saved_g[i, c]
+            xi[i, c] = saved_b[i, c]
 
 
 def group_mask(include_groups) -> np.ndarray:
@@ -101,7 +135,8 @@ class RayCaster:
         self._gid1 = np.zeros(1, dtype=np.int32)
         self._fromto = np.zeros(6, dtype=np.float64)
         self._fromto_to = self._fromto[3:]
-        self._saved = np.zeros((self.n_movers, 3))
+        self._S = np.zeros((2, self.n_movers, 3))   # saved geom (0) and body (1) positions of the movers
+        self._saved = self._S[0]
         self._held = False
         if mover_bodies is None:
             mover_bodies = (0, 0) if not self.n_movers else (
@@ -112,7 +147,7 @@ class RayCaster:
         # body inertial-frame positions relative to the geom positions (constant: translation only)
         self._body_off = (data.xipos[self.body_start:self.body_stop]
                           - data.geom_xpos[self.mover_start:self.mover_stop]).copy()
-        self._saved_b = np.zeros((self.n_movers, 3))
+        self._saved_b = self._S[1]
         # for shifted single rays: each mover's type, size, bounding radius, orientation
         self.static_geomgroup = None if static_geomgroup is None else np.ascontiguousarray(static_geomgroup, np.uint8)
         gs = range(self.mover_start, self.mover_stop)
@@ -125,21 +160,43 @@ class RayCaster:
             zip(np.asarray(mover_linear[0], float).tolist(), np.asarray(mover_linear[1], float).tolist())]
         # linear movers: (geom, type, size, mat, rbound, a, v) rows for the single-ray loop
         self._mv_lin = None if self._lin is None else [m + l for m, l in zip(self._mv, self._lin)]
+        # views of the movers' rows of MjData (its buffers live as long as the data) for hold/release
+        self._xp_mv = data.geom_xpos[self.mover_start:self.mover_stop]
+        self._xi_mv = data.xipos[self.body_start:self.body_stop]
+        self._AV = None if mover_linear is None or not self.n_movers else (
+            np.ascontiguousarray(mover_linear[0], dtype=float), np.ascontiguousarray(mover_linear[1], dtype=float))
+        self._AVO = None if self._AV is None else np.ascontiguousarray(np.stack(self._AV + (self._body_off,)))
+
+    def hold_parts(self):
+        """For a compiled caller that holds the movers itself (``hold_kernel``, then ``mark_held``):
+        (geom_xpos rows, xipos rows, saved (2, k, 3), (A, V, body offset) (3, k, 3)) of straight-line
+        movers, or None (no movers, other motion, or already held: use ``hold``)."""
+        if self._AVO is None or self._held:
+            return None
+        return self._xp_mv, self._xi_mv, self._S, self._AVO
+
+    def mark_held(self, held: bool) -> None:
+        """Record that a ``hold_parts`` caller placed (True) or restored (False) the movers."""
+        self._held = held
 
     def hold(self, t_s: float) -> bool:
         """Place the movers at t_s until ``release()``; casts in between ignore their own t_s.
         Returns False (and does nothing) if already held or there are no movers."""
         if not self.n_movers or self._held:
             return False
-        self._save()
-        self._place_at(t_s)
+        if self._AV is not None:   # straight-line movers: one compiled save-and-place
+            _hold_linear(self._xp_mv, self._xi_mv, self._saved, self._saved_b, self._AV[0], self._AV[1],
+                         self._body_off, float(t_s))
+        else:
+            self._save()
+            self._place_at(t_s)
         self._held = True
         return True
 
     def release(self) -> None:
         """Put the movers back where they were before ``hold``."""
         if self._held:
-            self._restore()
+            _restore2(self._xp_mv, self._xi_mv, self._saved, self._saved_b)
             self._held = False
 
     def ray_now(self, origin: np.ndarray, unit_direction: np.ndarray) -> tuple[float, int]:
@@ -430,6 +487,14 @@ class RayCaster:
             dist.append(sqrt((x - ox) ** 2 + (y - oy) ** 2 + (z - oz) ** 2) if dk < dm else dk)
         xp[pg] = old
         return dist, pts
+
+    def probe_distances(self, geom_ids: list, distmax_m: float, out: np.ndarray, fromto_rows: list) -> None:
+        """mj_geomDistance from the probe geom, which the caller has placed, to each geom:
+        out[k] its return (>= distmax_m: farther), fromto_rows[k] (6,) its two points; the movers
+        where they are now (held). The bare loop of ``nearest_points`` (the radar's hot path)."""
+        m, d, pg, gd = self.model, self.data, self.probe_geom, mujoco.mj_geomDistance
+        for k, g in enumerate(geom_ids):
+            out[k] = gd(m, d, pg, g, distmax_m, fromto_rows[k])
 
     def nearest_point(self, origin, geom_id: int, t_s: float, distmax_m: float) -> tuple[float, np.ndarray]:
         """Nearest point of geom ``geom_id`` to ``origin`` at time t_s (mj_geomDistance).

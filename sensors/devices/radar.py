@@ -50,9 +50,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from sensors.detection import Detection, Frame
+from sensors.devices import radar_kernels as _k
 from sensors.devices.base import RangeSensorConfig, check_positive, fast_detections
 from sensors.devices.noise import require_rng
 from sensors.frames import SensorPose, direction_from_angles
@@ -97,6 +99,8 @@ class Radar:
         self._rr_sigma = config.range_rate_accuracy_mps / 3.0
         self.n_fallback = 0  # how many detections needed the fan (diagnostics)
         self._wcache = None
+        self._bufs: tuple | None = None
+        self._pool, self._pool_i = np.zeros(0), 0   # standard normals drawn ahead (``_normals``)
         self._sig = np.array([config.sigma_range_m, config.sigma_angle_rad, config.sigma_angle_rad])
         self._cov = np.diag(self._sig ** 2)
         if config.fov_h_deg < 180.0 and config.fov_v_deg < 180.0:
@@ -264,7 +268,114 @@ class Radar:
             c = self._wcache = (world, world.obstacle_geom_ids.tolist(), tol, world.bounding_radius_m.tolist())
         return c[1], c[2], c[3]
 
+    def _buffers(self, world):
+        """Per-world constants and work arrays of the compiled update (built once per world;
+        layout in sensors.devices.radar_kernels)."""
+        b = self._bufs
+        if b is not None and b[0] is world:
+            return b
+        cfg, motion, n = self.config, world.motion, len(world.obstacle_geom_ids)
+        A = np.asarray(motion.positions(0.0), dtype=float).reshape(n, 3)
+        V = np.asarray(motion.velocities(0.0), dtype=float).reshape(n, 3)
+        # straight lines (and static): p(t) = A + V t bit for bit, checked like uavsim.encounter's mover update
+        linear = all(np.array_equal(A + V * t, motion.positions(t)) for t in (0.37, 12.5, 1e3))
+        chord = getattr(world, "chord_error_m", None)
+        m = max(n, 1)
+        O = np.zeros((n, 11))
+        O[:, 0:3], O[:, 6] = A, world.bounding_radius_m
+        O[:, 3:6] = V if linear else 0.0
+        O[:, 7] = 1e-6 if chord is None else np.asarray(chord, dtype=float) + 1e-6
+        I = np.zeros((5, m), np.int64)
+        I[4, :n] = world.obstacle_geom_ids
+        F = np.zeros((m, 17))
+        par = np.array([cfg.min_range_m, cfg.max_range_m, -1.0 if self._cone is None else self._cone,
+                        self._half_h + 1e-12, self._half_v + 1e-12, cfg.max_range_m + 1.0])
+        rc = world.raycaster
+        no_movers = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((2, 0, 3)), np.zeros((3, 0, 3)))
+        b = self._bufs = (world, linear, O, I, F, [F[k, 1:7] for k in range(m)], F[:, 0], par,
+                          world.data.geom_xpos[rc.probe_geom], np.zeros(3), np.zeros(3 * m), V, no_movers)
+        return b
+
+    def _normals(self, k: int) -> np.ndarray:
+        """The next k standard normals of ``rng``, drawn ahead in batches of 768 (the same sequence
+        as k-sized draws: numpy's Generator draws each normal on its own)."""
+        i, pool = self._pool_i, self._pool
+        if i + k > len(pool):
+            pool = self._pool = np.concatenate([pool[i:], self.rng.standard_normal(max(768, k))])
+            i = 0
+        self._pool_i = i + k
+        return pool[i:i + k]
+
     def measure(self, t_s: float, pose: SensorPose, world) -> list[Detection]:
+        """One update (see the module docstring): the per-obstacle loops compiled
+        (sensors.devices.radar_kernels), the MuJoCo calls between them; the same results as
+        ``measure_reference`` (the same random draws, geometry to rounding)."""
+        cfg = self.config
+        _, linear, O, I, F, rows, gd_out, par, probe, probe_saved, z0, V, no_movers = self._buffers(world)
+        t = float(t_s)
+        p0, R = pose.position_m, pose.rotation
+        rc = world.raycaster
+        # the movers placed at t_s once for all of this update's casts (distances, line of sight, fans):
+        # by the cull kernel for straight-line movers, else by rc.hold
+        parts = rc.hold_parts()
+        xp, xi, S, AVO = no_movers if parts is None else parts
+        if linear:
+            n_c = _k.cull(t, O, I, par, p0, R, probe, probe_saved, parts is not None, xp, xi, S, AVO)
+        else:
+            O[:, 0:3] = world.motion.positions(t)
+            n_c = _k.cull(0.0, O, I, par, p0, R, probe, probe_saved, parts is not None, xp, xi, S, AVO)
+        if not n_c:
+            return []
+        held = parts is not None
+        if held:
+            rc.mark_held(True)
+        else:
+            held = rc.hold(t)
+        try:
+            rc.probe_distances(I[1, :n_c].tolist(), par[5], gd_out, rows)
+            vec = rc.direction_buffer(n_c).reshape(-1)   # room for n_c rays
+            n_los = _k.line_of_sight(n_c, O, I, F, par, p0, R, vec, probe, probe_saved)
+            if n_los:   # the line-of-sight rays, one mj_multiRay
+                dist, gid = rc.fan_buffer(p0, n_los, t, mujoco.mjMAXVAL)
+            else:
+                dist, gid = rc._dist, rc._gid
+            n_fan = _k.confirm(n_c, n_los, O, I, F, dist, gid, parts is not None, xp, xi, S)
+            if not n_fan and parts is not None:
+                rc.mark_held(False)   # the kernel put the movers back
+                held = False
+            elif n_fan:   # nearest point occluded or outside the FOV, but the obstacle may be partly visible
+                need = np.flatnonzero(I[3, :n_c] == 2)
+                ia = I[0, need]
+                for j, (r, u) in self._fan_points(t, pose, world, ia, O[ia, 8:11]).items():
+                    self.n_fallback += 1
+                    k = int(need[j])
+                    lx, ly, lz = u
+                    F[k, 11:17] = (r, math.atan2(ly, lx), math.atan2(lz, math.hypot(lx, ly)), lx, ly, lz)
+                    I[3, k] = 3
+        finally:
+            if held:
+                rc.release()
+        n = int(np.count_nonzero(I[3, :n_c] == 3)) if n_fan else n_los
+        if not n:
+            return []
+        noise = cfg.noise
+        z = self._normals(3 * n) if noise else z0
+        vals = np.empty((n, 3))
+        truth = np.empty(n, np.int64)
+        _k.compact(n_c, I, F, z, self._sig, noise, vals, truth)
+        if cfg.gives_range_rate:
+            sel = np.flatnonzero(I[3, :n_c] == 3)
+            vel = V if linear else world.obstacle_states(t)[1]
+            rr = np.einsum("ij,ij->i", vel[I[0, sel]] - pose.velocity_mps, F[sel, 14:17] @ R.T)
+            if noise:
+                rr = rr + self._normals(n) * self._rr_sigma
+            rr = rr.tolist()
+        else:
+            rr = None
+        return _detections(t, cfg.name, vals, self._cov, p0, R, rr, truth.tolist())
+
+    def measure_reference(self, t_s: float, pose: SensorPose, world) -> list[Detection]:
+        """The update in plain Python floats (the reference the compiled ``measure`` is tested against)."""
         cfg = self.config
         gid_all, tol_all, rb_all = self._world_data(world)
         if cfg.gives_range_rate:
@@ -362,6 +473,28 @@ class Radar:
                 rr_true = rr_true + self.rng.standard_normal(n) * self._rr_sigma
             rr = rr_true.tolist()
         return fast_detections(float(t_s), cfg.name, Frame.SPHERICAL, rae, self._cov, p0, R, rr, [idx[j] for j in js])
+
+
+def _detections(t_s, sensor_id, values, cov, p0, R, range_rates, truth_ids) -> list[Detection]:
+    """``base.fast_detections`` for a radar update (range rates None: none), one dict copy each."""
+    tmpl = {"t_s": t_s, "sensor_id": sensor_id, "frame": Frame.SPHERICAL, "value": None, "covariance": cov,
+            "sensor_position_m": p0, "sensor_rotation": R, "range_rate_mps": None, "truth_id": None}
+    new, out = object.__new__, []
+    if range_rates is None:
+        for v, tid in zip(values, truth_ids):
+            d = new(Detection)
+            dd = d.__dict__
+            dd.update(tmpl)
+            dd["value"], dd["truth_id"] = v, tid
+            out.append(d)
+    else:
+        for v, tid, rr in zip(values, truth_ids, range_rates):
+            d = new(Detection)
+            dd = d.__dict__
+            dd.update(tmpl)
+            dd["value"], dd["truth_id"], dd["range_rate_mps"] = v, tid, rr
+            out.append(d)
+    return out
 
 
 def _rae3(r: float, lx: float, ly: float, lz: float) -> tuple[float, float, float]:

@@ -1,0 +1,153 @@
+"""Compiled per-obstacle loops of one radar update (sensors.devices.radar.Radar.measure).
+
+Plain scalar loops over preallocated arrays, ``numba.njit(cache=True)``, no
+fastmath: the same IEEE operations as the reference float code
+(``Radar.measure_reference``). The MuJoCo calls stay in Python between them
+(one mj_geomDistance per candidate, one mj_multiRay for the line of sight).
+Few arguments per kernel (a call costs ~40 ns per argument), so the
+buffers are packed:
+
+- O (n_obstacles, 11) per obstacle: A (0:3), V (3:6) of p(t) = A + V t [m, m/s],
+  bounding radius (6) [m], line-of-sight tolerance (7) [m], centre at t (8:11) [m].
+- I (5, m) int64: candidate obstacle index (0), its geom id (1), line-of-sight
+  ray -> candidate (2), candidate status (3: 0 out of range, 1 line of sight to
+  check, 2 needs the fan, 3 detected), geom id of every obstacle (4).
+- F (m, 17) per candidate: mj_geomDistance's return (0), its fromto (1:7),
+  per line-of-sight ray j: range and sensor-axes unit direction (7:11), per
+  candidate: (range, az, el) (11:14) and sensor-axes unit direction (14:17).
+- par: min range, max range, cone half-angle (< 0: none), half FOV h, v (+1e-12),
+  distmax of mj_geomDistance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+from sensors.raycast import hold_kernel, restore_kernel
+
+__all__ = ["cull", "line_of_sight", "confirm", "compact"]
+
+
+@numba.njit(cache=True)
+def cull(t, O, I, par, p, R, probe, probe_saved, hold, xp, xi, S, AVO):  # pragma: no cover - compiled
+    """Centres at t of all obstacles; the candidates whose bounding sphere reaches into the
+    range interval and the cone about the boresight R[:, 0]; if there are any, the probe geom
+    saved and moved to p and, if ``hold``, the movers placed at t (``RayCaster.hold_parts``).
+    Returns the number of candidates."""
+    rmin, rmax, cone = par[0], par[1], par[2]
+    px, py, pz = p[0], p[1], p[2]
+    n_c = 0
+    for i in range(O.shape[0]):
+        cx = O[i, 0] + O[i, 3] * t
+        cy = O[i, 1] + O[i, 4] * t
+        cz = O[i, 2] + O[i, 5] * t
+        O[i, 8], O[i, 9], O[i, 10] = cx, cy, cz
+        rx, ry, rz = cx - px, cy - py, cz - pz
+        d = math.sqrt(rx * rx + ry * ry + rz * rz)
+        r = O[i, 6]
+        if d - r > rmax or d + r < rmin:
+            continue
+        if cone >= 0.0 and d > r:
+            c = max(-1.0, min(1.0, (rx * R[0, 0] + ry * R[1, 0] + rz * R[2, 0]) / d))
+            if math.acos(c) > cone + math.asin(min(r / d, 1.0)):
+                continue
+        I[0, n_c] = i
+        I[1, n_c] = I[4, i]
+        n_c += 1
+    if n_c:
+        for c in range(3):
+            probe_saved[c] = probe[c]
+            probe[c] = p[c]
+        if hold:
+            hold_kernel(xp, xi, S, AVO, t)
+    return n_c
+
+
+@numba.njit(cache=True)
+def line_of_sight(n_c, O, I, F, par, p, R, vec, probe, probe_saved):  # pragma: no cover - compiled
+    """Steps 1-2 of the radar: from the nearest points, the line-of-sight unit directions (to
+    vec, flat) of the candidates in range and in the FOV; the others out of range (status 0) or
+    to the fan (2). Puts the probe back. Returns the number of line-of-sight rays."""
+    for c in range(3):
+        probe[c] = probe_saved[c]
+    rmin, rmax, hh, hv, dm = par[0], par[1], par[3], par[4], par[5]
+    px, py, pz = p[0], p[1], p[2]
+    n = 0
+    for k in range(n_c):
+        qx, qy, qz = F[k, 4], F[k, 5], F[k, 6]
+        dk = F[k, 0]
+        if dk < dm:   # mj_geomDistance measures from the probe's surface: the range from p
+            dk = math.sqrt((qx - px) * (qx - px) + (qy - py) * (qy - py) + (qz - pz) * (qz - pz))
+        I[3, k] = 0
+        if dk > rmax:
+            continue
+        if dk < rmin or dk <= 0.0:
+            I[3, k] = 2
+            continue
+        i = I[0, k]
+        if O[i, 7] > 1e-6:
+            # a mesh: the nearest point is often a vertex, where a ray can slip between the
+            # triangles; aim 1e-6 m towards the centre so the ray crosses a face's interior
+            ex, ey, ez = O[i, 8] - qx, O[i, 9] - qy, O[i, 10] - qz
+            en = math.sqrt(ex * ex + ey * ey + ez * ez)
+            if en == 0.0:
+                en = 1.0
+            qx, qy, qz = qx + 1e-6 * ex / en, qy + 1e-6 * ey / en, qz + 1e-6 * ez / en
+            dk = math.sqrt((qx - px) * (qx - px) + (qy - py) * (qy - py) + (qz - pz) * (qz - pz))
+        ux, uy, uz = (qx - px) / dk, (qy - py) / dk, (qz - pz) / dk
+        lx = R[0, 0] * ux + R[1, 0] * uy + R[2, 0] * uz   # sensor axes: R^T u
+        ly = R[0, 1] * ux + R[1, 1] * uy + R[2, 1] * uz
+        lz = R[0, 2] * ux + R[1, 2] * uy + R[2, 2] * uz
+        if abs(math.atan2(ly, lx)) > hh or abs(math.asin(max(-1.0, min(1.0, lz)))) > hv:
+            I[3, k] = 2
+            continue
+        I[3, k] = 1
+        I[2, n] = k
+        F[n, 7], F[n, 8], F[n, 9], F[n, 10] = dk, lx, ly, lz
+        vec[3 * n], vec[3 * n + 1], vec[3 * n + 2] = ux, uy, uz
+        n += 1
+    return n
+
+
+@numba.njit(cache=True)
+def confirm(n_c, n_los, O, I, F, hit_d, hit_g, held, xp, xi, S):  # pragma: no cover - compiled
+    """Step 2's check: a line-of-sight ray that hits its own obstacle first, within the tolerance
+    of the nearest-point range, is the detection (range = the ray's hit on the surface, status 3);
+    otherwise the fan (status 2). If none needs the fan and ``held``, the movers are put back.
+    Returns the number of candidates needing the fan."""
+    for j in range(n_los):
+        k = I[2, j]
+        hd, dk = hit_d[j], F[j, 7]
+        if hit_g[j] >= 0 and hit_g[j] == I[1, k] and abs(hd - dk) <= O[I[0, k], 7] + 1e-6 * dk:
+            lx, ly, lz = F[j, 8], F[j, 9], F[j, 10]
+            F[k, 11] = hd
+            F[k, 12] = math.atan2(ly, lx)
+            F[k, 13] = math.atan2(lz, math.hypot(lx, ly))
+            F[k, 14], F[k, 15], F[k, 16] = lx, ly, lz
+            I[3, k] = 3
+        else:
+            I[3, k] = 2
+    n_fan = 0
+    for k in range(n_c):
+        if I[3, k] == 2:
+            n_fan += 1
+    if held and n_fan == 0:
+        restore_kernel(xp, xi, S)
+    return n_fan
+
+
+@numba.njit(cache=True)
+def compact(n_c, I, F, z, sig, noise, out, truth):  # pragma: no cover - compiled
+    """The detections in candidate order: out[j] = (r, az, el) (+ z[3 j:3 j + 3] * sig when noise) and
+    truth[j] = the obstacle index, for the candidates with status 3."""
+    j = 0
+    for k in range(n_c):
+        if I[3, k] != 3:
+            continue
+        for c in range(3):
+            out[j, c] = F[k, 11 + c] + z[3 * j + c] * sig[c] if noise else F[k, 11 + c]
+        truth[j] = I[0, k]
+        j += 1
+    return j

@@ -1,0 +1,83 @@
+"""The radar's compiled update (``Radar.measure``) gives the same detections as the plain-float
+reference (``Radar.measure_reference``): same obstacles, same order, values to 1e-12 (the same
+random draws), range rates too, in worlds with straight-line and waypoint movers, meshes, and
+obstacles partly hidden or partly outside the FOV (the fan fallback)."""
+
+import os
+
+import numpy as np
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from experiments.benchmark_sensors import ALT_M, random_obstacles  # noqa: E402
+from sensors.devices.presets import make_sensor, preset  # noqa: E402
+from sensors.frames import SensorPose, rot_z  # noqa: E402
+from uavsim.obstacles import Obstacle, Shape, Static, Waypoints  # noqa: E402
+from uavsim.world import build_world  # noqa: E402
+
+
+def _agree(name, world, poses, times, **over):
+    new = make_sensor(preset(name, **over), np.random.default_rng(5))
+    ref = make_sensor(preset(name, **over), np.random.default_rng(5))
+    n_det = 0
+    for pose in poses:
+        for t in times:
+            a, b = new.measure(t, pose, world), ref.measure_reference(t, pose, world)
+            assert [d.truth_id for d in a] == [d.truth_id for d in b]
+            for x, y in zip(a, b):
+                np.testing.assert_allclose(x.value, y.value, rtol=0, atol=1e-12)
+                assert x.t_s == y.t_s and x.sensor_id == y.sensor_id and x.frame is y.frame
+                np.testing.assert_array_equal(x.covariance, y.covariance)
+                np.testing.assert_array_equal(x.sensor_position_m, y.sensor_position_m)
+                if y.range_rate_mps is None:
+                    assert x.range_rate_mps is None
+                else:
+                    assert abs(x.range_rate_mps - y.range_rate_mps) <= 1e-12
+            n_det += len(a)
+    assert new.n_fallback == ref.n_fallback
+    return n_det, new.n_fallback
+
+
+def _poses():
+    p = np.array([0.76, 0.0, ALT_M])
+    return [SensorPose(p, np.eye(3), np.array([15.0, 0.0, 0.0])),
+            SensorPose(p + [5.0, 2.0, 1.0], rot_z(0.4), np.array([12.0, 3.0, 0.5]))]
+
+
+def test_compiled_update_equals_the_reference_with_linear_movers():
+    counts = {}
+    for n in (10, 50):
+        world = build_world(random_obstacles(n, np.random.default_rng(n)), initial_position_m=(0.0, 0.0, ALT_M))
+        for name, over in (("usharp_patch", {}), ("usharp_patch", {"noise": False}), ("usharp_360", {}),
+                           ("srd_d1", {"max_range_m": 150.0})):
+            n_det, n_fan = _agree(name, world, _poses(), np.linspace(0.0, 4.0, 5), **over)
+            c = counts.setdefault(name, [0, 0])
+            c[0] += n_det
+            c[1] += n_fan
+    assert all(c[0] > 0 for c in counts.values()), counts
+    assert counts["usharp_patch"][1] > 0, counts   # the fan fallback is exercised
+
+
+def test_compiled_update_equals_the_reference_with_waypoints_and_meshes():
+    obs = [Obstacle("w0", Shape.SPHERE, (2.0,), Waypoints(((30.0, -10.0, ALT_M), (40.0, 10.0, ALT_M + 3.0)), 6.0)),
+           Obstacle("s0", Shape.SUPERELLIPSOID, (3.0, 2.0, 2.5), Static((50.0, 4.0, ALT_M)), exponents=(2.5, 3.0, 4.0)),
+           Obstacle("b0", Shape.BOX, (1.0, 1.0, 6.0), Static((25.0, 0.0, ALT_M))),
+           Obstacle("c0", Shape.CYLINDER, (1.0, 10.0), Static((60.0, -20.0, ALT_M)))]
+    world = build_world(obs, initial_position_m=(0.0, 0.0, ALT_M))
+    n_det, _ = _agree("usharp_patch", world, _poses(), np.linspace(0.0, 3.0, 7))
+    assert n_det > 0
+    n_det, _ = _agree("srd_d1", world, _poses(), np.linspace(0.0, 3.0, 4), max_range_m=100.0)
+    assert n_det > 0
+
+
+def test_compiled_update_restores_the_movers_and_the_probe():
+    world = build_world(random_obstacles(50, np.random.default_rng(1)), initial_position_m=(0.0, 0.0, ALT_M))
+    d = world.data
+    before = d.geom_xpos.copy(), d.xipos.copy()
+    radar = make_sensor(preset("usharp_patch"), np.random.default_rng(0))
+    for t in (0.0, 1.3, 2.6):
+        for pose in _poses():
+            radar.measure(t, pose, world)
+    np.testing.assert_array_equal(d.geom_xpos, before[0])
+    np.testing.assert_array_equal(d.xipos, before[1])
+    assert not world.raycaster._held
