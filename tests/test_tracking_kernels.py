@@ -152,3 +152,26 @@ def test_manager_one_detection_path_equals_the_cost_matrix_path(monkeypatch):
             _close(a.filter.P, b.filter.P, 1e-9)
     assert fast.n_tracks_created == ref.n_tracks_created >= 4  # the three targets and some clutter
     assert len(fast.tracks) >= 3
+
+
+def test_cost_matrix_small_and_stacked_paths_agree():
+    """TrackManager._costs: per-pair kernels (few pairs) == stacked conversion and einsum (many)."""
+    rng = np.random.default_rng(6)
+    rot = Rotation.from_euler("z", -0.2).as_matrix()
+    targets = np.column_stack([np.linspace(30, 140, 20), np.linspace(-30, 30, 20), np.linspace(-5, 5, 20)])
+    tm = TrackManager(confirm_updates=1)
+    for k in range(3):
+        tm.update([radar_detection(rng, k / 90.0, p, np.zeros(3), rot) for p in targets]
+                  + [world_detection(rng, k / 90.0, targets[0])])
+    cart = list(tm._entries)
+    assert len(cart) == 20
+    dets = [radar_detection(rng, 3 / 90.0, p, np.zeros(3), rot) for p in targets] + \
+           [world_detection(rng, 3 / 90.0, p) for p in targets[:3]]
+    big, dim = TrackManager._costs(cart, [], dets)  # 20 x 23 pairs, 20 radar detections: stacked
+    assert big.shape == (20, 23) and np.all(dim == 3)
+    for j, d in enumerate(dets):  # one column at a time: per-pair kernels
+        col, _ = TrackManager._costs(cart, [], [d])
+        np.testing.assert_allclose(col[:, 0], big[:, j], rtol=1e-9, atol=1e-9)
+        one = TrackManager._costs_one(cart, d)
+        np.testing.assert_allclose(one, big[:, j], rtol=1e-9, atol=1e-9)
+    assert np.all(np.isfinite(big))

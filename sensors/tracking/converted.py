@@ -451,7 +451,8 @@ def _world_mucm_single(det: Detection) -> tuple[np.ndarray, np.ndarray]:
 
 
 def batch_update(filters: list[ConvertedMeasurementFilter], detections: list[Detection]) -> None:
-    """Update each filter with its detection using one stacked conversion and Kalman update.
+    """Update each filter with its detection using one stacked conversion and Kalman update
+    (LOS_EKF: one compiled kernels.los_update per filter, cheaper than stacking for few tracks).
 
     All filters must share one Conversion and already be predicted to their
     detection's time; the result equals calling ``f.update(d)`` one by one.
@@ -461,27 +462,19 @@ def batch_update(filters: list[ConvertedMeasurementFilter], detections: list[Det
     conv = filters[0].conversion
     if any(f.conversion is not conv for f in filters):
         raise ValueError("batch_update.filters: must all use the same Conversion")
-    if len(filters) == 1 and conv is Conversion.LOS_EKF:
-        filters[0].update(detections[0])  # the single-track path of los_update (fewer array calls)
-        return
-    X = np.array([f.x for f in filters])
-    P = np.array([f.P for f in filters])
-    if conv is Conversion.LOS_EKF:
-        from sensors.tracking.los_ekf import los_update
-
+    if conv is Conversion.LOS_EKF:  # track by track with the compiled kernel, all validated first
         for d in detections:
             if d.frame is not Frame.SPHERICAL:
                 raise ValueError(f"batch_update.detection.frame = {d.frame}: must be Frame.SPHERICAL")
-        val = check_finite("batch_update", "detection.value", np.array([d.value for d in detections]))
-        if np.any(val[:, 0] <= 0.0):
-            raise ValueError(f"batch_update.detection.value[0] (range) = {val[:, 0]!r}: must be > 0 m")
-        cov = check_spd("batch_update", "detection.covariance", np.array([d.covariance for d in detections]), 3)
-        sig = np.sqrt(np.einsum("nii->ni", cov))
-        pos = np.array([d.sensor_position_m for d in detections])
-        rot = np.array([d.sensor_rotation for d in detections])
-        X, P = los_update(X, P, val, sig, pos, rot)
-    else:
-        z, R = world_conversion(conv, detections, X, P)
-        X, P, _, _ = kalman.update_position(X, P, z, R)
+        sigmas = [spherical_sigmas("batch_update", d) for d in detections]
+        for f, d, (sr, sa, se) in zip(filters, detections, sigmas):
+            f.x, f.P = kernels_los_update(f.x, f.P, _f64(d.value), sr, sa, se,
+                                          _f64(d.sensor_position_m), _f64(d.sensor_rotation))
+            f._cache = None
+        return
+    X = np.array([f.x for f in filters])
+    P = np.array([f.P for f in filters])
+    z, R = world_conversion(conv, detections, X, P)
+    X, P, _, _ = kalman.update_position(X, P, z, R)
     for f, x, p in zip(filters, X, P):
         f.x, f.P, f._cache = x, p, None

@@ -268,16 +268,22 @@ class TrackManager:
             R = np.broadcast_to(np.eye(3), (n_d, 3, 3)).copy()
             sph = [j for j, d in enumerate(dets) if d.frame is Frame.SPHERICAL]
             wld = [j for j, d in enumerate(dets) if d.frame in (Frame.WORLD, Frame.WORLD_STATE)]
-            if sph:
+            if 0 < len(sph) <= 16:  # one compiled conversion each is cheaper than stacking a few
+                for j in sph:
+                    z[j], R[j] = world_mucm(dets[j])
+            elif sph:
                 z[sph], R[sph] = world_conversion(Conversion.MUCM, [dets[j] for j in sph])
             for j in wld:
                 z[j] = check_finite("TrackManager", "detection.value", dets[j].value)[:3]
                 R[j] = check_spd("TrackManager", "detection.covariance", dets[j].covariance)[:3, :3]
-            X = np.array([e.filter.x[:3] for e in cart])
-            P = np.array([e.filter.P[:3, :3] for e in cart])
-            nu = z[None, :, :] - X[:, None, :]
-            S = P[:, None] + R[None, :]
-            full = np.einsum("tdi,tdij,tdj->td", nu, kalman.inv3(S), nu)
+            if n_c * n_d <= 64:  # a few pairs: one compiled d^2 each
+                full = np.array([[gate_d2(z[j], R[j], e.filter.x, e.filter.P) for j in range(n_d)] for e in cart])
+            else:
+                X = np.array([e.filter.x[:3] for e in cart])
+                P = np.array([e.filter.P[:3, :3] for e in cart])
+                nu = z[None, :, :] - X[:, None, :]
+                S = P[:, None] + R[None, :]
+                full = np.einsum("tdi,tdij,tdj->td", nu, kalman.inv3(S), nu)
             is_radar = np.array([isinstance(e.filter, ConvertedMeasurementFilter) for e in cart])
             ok_sph = np.zeros(n_d, bool)
             ok_sph[sph] = True
