@@ -289,12 +289,21 @@ class Radar:
         I[4, :n] = world.obstacle_geom_ids
         F = np.zeros((m, 17))
         par = np.array([cfg.min_range_m, cfg.max_range_m, -1.0 if self._cone is None else self._cone,
-                        self._half_h + 1e-12, self._half_v + 1e-12, cfg.max_range_m + 1.0])
+                        self._half_h + 1e-12, self._half_v + 1e-12, cfg.max_range_m + 1.0,
+                        math.radians(cfg.fan_step_deg), float(cfg.fov_h_deg < 360.0), self._half_h, self._half_v])
         rc = world.raycaster
         no_movers = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((2, 0, 3)), np.zeros((3, 0, 3)))
         b = self._bufs = (world, linear, O, I, F, [F[k, 1:7] for k in range(m)], F[:, 0], par,
-                          world.data.geom_xpos[rc.probe_geom], np.zeros(3), np.zeros(3 * m), V, no_movers)
+                          world.data.geom_xpos[rc.probe_geom], np.zeros(3), np.zeros(3 * m), V, no_movers,
+                          np.zeros((9, m)), np.zeros((m, 4)))
         return b
+
+    def _ready(self, k: int) -> tuple[np.ndarray, int]:
+        """(pool, i): the next k standard normals of ``rng`` are pool[i:i + k] (not consumed)."""
+        if self._pool_i + k > len(self._pool):
+            self._pool = np.concatenate([self._pool[self._pool_i:], self.rng.standard_normal(max(768, k))])
+            self._pool_i = 0
+        return self._pool, self._pool_i
 
     def _normals(self, k: int) -> np.ndarray:
         """The next k standard normals of ``rng``, drawn ahead in batches of 768 (the same sequence
@@ -311,58 +320,66 @@ class Radar:
         (sensors.devices.radar_kernels), the MuJoCo calls between them; the same results as
         ``measure_reference`` (the same random draws, geometry to rounding)."""
         cfg = self.config
-        _, linear, O, I, F, rows, gd_out, par, probe, probe_saved, z0, V, no_movers = self._buffers(world)
+        _, linear, O, I, F, rows, gd_out, par, probe, probe_saved, z0, V, no_movers, S_fan, res = self._buffers(world)
         t = float(t_s)
         p0, R = pose.position_m, pose.rotation
         rc = world.raycaster
         # the movers placed at t_s once for all of this update's casts (distances, line of sight, fans):
         # by the cull kernel for straight-line movers, else by rc.hold
         parts = rc.hold_parts()
-        xp, xi, S, AVO = no_movers if parts is None else parts
+        own = parts is not None
+        xp, xi, S, AVO = parts if own else no_movers
         if linear:
-            n_c = _k.cull(t, O, I, par, p0, R, probe, probe_saved, parts is not None, xp, xi, S, AVO)
+            n_c = _k.cull(t, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
         else:
             O[:, 0:3] = world.motion.positions(t)
-            n_c = _k.cull(0.0, O, I, par, p0, R, probe, probe_saved, parts is not None, xp, xi, S, AVO)
+            n_c = _k.cull(0.0, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
         if not n_c:
             return []
-        held = parts is not None
-        if held:
-            rc.mark_held(True)
+        if own:
+            rc._held = held = True   # RayCaster.mark_held
         else:
             held = rc.hold(t)
         try:
             rc.probe_distances(I[1, :n_c].tolist(), par[5], gd_out, rows)
-            vec = rc.direction_buffer(n_c).reshape(-1)   # room for n_c rays
+            vec = rc._vec if n_c <= rc._cap else rc.direction_buffer(n_c).reshape(-1)   # room for n_c rays
             n_los = _k.line_of_sight(n_c, O, I, F, par, p0, R, vec, probe, probe_saved)
             if n_los:   # the line-of-sight rays, one mj_multiRay
                 dist, gid = rc.fan_buffer(p0, n_los, t, mujoco.mjMAXVAL)
             else:
                 dist, gid = rc._dist, rc._gid
-            n_fan = _k.confirm(n_c, n_los, O, I, F, dist, gid, parts is not None, xp, xi, S)
-            if not n_fan and parts is not None:
-                rc.mark_held(False)   # the kernel put the movers back
-                held = False
+            noise = cfg.noise
+            pool, i0 = self._ready(3 * n_los) if noise else (z0, 0)
+            vals, truth = np.empty((n_los, 3)), np.empty(n_los, np.int64)
+            n_fan = _k.confirm(n_c, n_los, O, I, F, dist, gid, own, xp, xi, S, pool, i0, self._sig,
+                               noise, vals, truth)
+            if not n_fan and own:
+                rc._held = held = False   # the kernel put the movers back
             elif n_fan:   # nearest point occluded or outside the FOV, but the obstacle may be partly visible
-                need = np.flatnonzero(I[3, :n_c] == 2)
-                ia = I[0, need]
-                for j, (r, u) in self._fan_points(t, pose, world, ia, O[ia, 8:11]).items():
-                    self.n_fallback += 1
-                    k = int(need[j])
-                    lx, ly, lz = u
-                    F[k, 11:17] = (r, math.atan2(ly, lx), math.atan2(lz, math.hypot(lx, ly)), lx, ly, lz)
-                    I[3, k] = 3
+                k = _k.fan_init(n_c, O, I, p0, R, par, S_fan)
+                n_res = 0
+                for stage in range(16):   # as _fan_stages
+                    if not k:
+                        break
+                    _k.fan_dirs(S_fan, k, R, rc.direction_buffer(81 * k).reshape(-1))
+                    dist, gid = rc.fan_buffer(p0, 81 * k, t, par[1])
+                    k, n_res = _k.fan_update(S_fan, k, dist, gid, par, res, n_res, stage == 15)
+                _k.fan_finish(res, n_res, I, F)
+                self.n_fallback += n_res
         finally:
             if held:
                 rc.release()
-        n = int(np.count_nonzero(I[3, :n_c] == 3)) if n_fan else n_los
+        if n_fan:
+            n = int(np.count_nonzero(I[3, :n_c] == 3))
+            pool, i0 = self._ready(3 * n) if noise else (z0, 0)
+            vals, truth = np.empty((n, 3)), np.empty(n, np.int64)
+            _k.compact(n_c, I, F, pool, i0, self._sig, noise, vals, truth)
+        else:
+            n = n_los
         if not n:
             return []
-        noise = cfg.noise
-        z = self._normals(3 * n) if noise else z0
-        vals = np.empty((n, 3))
-        truth = np.empty(n, np.int64)
-        _k.compact(n_c, I, F, z, self._sig, noise, vals, truth)
+        if noise:
+            self._pool_i += 3 * n   # the normals compact used
         if cfg.gives_range_rate:
             sel = np.flatnonzero(I[3, :n_c] == 3)
             vel = V if linear else world.obstacle_states(t)[1]
@@ -481,14 +498,14 @@ def _detections(t_s, sensor_id, values, cov, p0, R, range_rates, truth_ids) -> l
             "sensor_position_m": p0, "sensor_rotation": R, "range_rate_mps": None, "truth_id": None}
     new, out = object.__new__, []
     if range_rates is None:
-        for v, tid in zip(values, truth_ids):
+        for v, tid in zip(list(values), truth_ids):   # list(): row views faster than the array iterator
             d = new(Detection)
             dd = d.__dict__
             dd.update(tmpl)
             dd["value"], dd["truth_id"] = v, tid
             out.append(d)
     else:
-        for v, tid, rr in zip(values, truth_ids, range_rates):
+        for v, tid, rr in zip(list(values), truth_ids, range_rates):
             d = new(Detection)
             dd = d.__dict__
             dd.update(tmpl)

@@ -16,7 +16,7 @@ buffers are packed:
   per line-of-sight ray j: range and sensor-axes unit direction (7:11), per
   candidate: (range, az, el) (11:14) and sensor-axes unit direction (14:17).
 - par: min range, max range, cone half-angle (< 0: none), half FOV h, v (+1e-12),
-  distmax of mj_geomDistance.
+  distmax of mj_geomDistance, and the fan's constants (below).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import numba
 
 from sensors.raycast import hold_kernel, restore_kernel
 
-__all__ = ["cull", "line_of_sight", "confirm", "compact"]
+__all__ = ["cull", "line_of_sight", "confirm", "compact", "fan_init", "fan_dirs", "fan_update", "fan_finish"]
 
 
 @numba.njit(cache=True)
@@ -112,11 +112,12 @@ def line_of_sight(n_c, O, I, F, par, p, R, vec, probe, probe_saved):  # pragma: 
 
 
 @numba.njit(cache=True)
-def confirm(n_c, n_los, O, I, F, hit_d, hit_g, held, xp, xi, S):  # pragma: no cover - compiled
+def confirm(n_c, n_los, O, I, F, hit_d, hit_g, held, xp, xi, S, z, z0, sig, noise, out, truth):  # pragma: no cover
     """Step 2's check: a line-of-sight ray that hits its own obstacle first, within the tolerance
     of the nearest-point range, is the detection (range = the ray's hit on the surface, status 3);
-    otherwise the fan (status 2). If none needs the fan and ``held``, the movers are put back.
-    Returns the number of candidates needing the fan."""
+    otherwise the fan (status 2). If none needs the fan: the movers put back (if ``held``) and
+    the n_los detections compacted into out, truth (``compact``). Returns the number of
+    candidates needing the fan."""
     for j in range(n_los):
         k = I[2, j]
         hd, dk = hit_d[j], F[j, 7]
@@ -133,21 +134,134 @@ def confirm(n_c, n_los, O, I, F, hit_d, hit_g, held, xp, xi, S):  # pragma: no c
     for k in range(n_c):
         if I[3, k] == 2:
             n_fan += 1
-    if held and n_fan == 0:
-        restore_kernel(xp, xi, S)
+    if n_fan == 0:
+        if held:
+            restore_kernel(xp, xi, S)
+        compact(n_c, I, F, z, z0, sig, noise, out, truth)
     return n_fan
 
 
 @numba.njit(cache=True)
-def compact(n_c, I, F, z, sig, noise, out, truth):  # pragma: no cover - compiled
-    """The detections in candidate order: out[j] = (r, az, el) (+ z[3 j:3 j + 3] * sig when noise) and
-    truth[j] = the obstacle index, for the candidates with status 3."""
+def compact(n_c, I, F, z, z0, sig, noise, out, truth):  # pragma: no cover - compiled
+    """The detections in candidate order: out[j] = (r, az, el) (+ z[z0 + 3 j:z0 + 3 j + 3] * sig
+    when noise: standard normals) and truth[j] = the obstacle index, for the candidates with status 3."""
     j = 0
     for k in range(n_c):
         if I[3, k] != 3:
             continue
         for c in range(3):
-            out[j, c] = F[k, 11 + c] + z[3 * j + c] * sig[c] if noise else F[k, 11 + c]
+            out[j, c] = F[k, 11 + c] + z[z0 + 3 * j + c] * sig[c] if noise else F[k, 11 + c]
         truth[j] = I[0, k]
         j += 1
     return j
+
+
+# ---------------------------------------------------------------- step 3: the fan fallback
+# S (9, m): per live obstacle, lo az (0), lo el (1), hi az (2), hi el (3) of its window [rad, sensor
+# axes], best range (4) [m] and its az (5), el (6), geom id (7), candidate position (8).
+# par[6]: the final step (fan_step_deg) [rad]; par[7]: 1 if the FOV is < 360 deg wide; par[8], par[9]:
+# the half FOV h, v [rad].
+
+
+@numba.njit(cache=True)
+def fan_init(n_f, O, I, p, R, par, S):  # pragma: no cover - compiled
+    """The first windows of the candidates with status 2: each one's bounding sphere seen from p,
+    clipped to the FOV (those left empty are dropped). Returns the number of live obstacles."""
+    hh, hv, clip_h = par[8], par[9], par[7] > 0.0
+    k = 0
+    for c in range(n_f):
+        if I[3, c] != 2:
+            continue
+        i = I[0, c]
+        rx, ry, rz = O[i, 8] - p[0], O[i, 9] - p[1], O[i, 10] - p[2]
+        x = rx * R[0, 0] + ry * R[1, 0] + rz * R[2, 0]
+        y = rx * R[0, 1] + ry * R[1, 1] + rz * R[2, 1]
+        z = rx * R[0, 2] + ry * R[1, 2] + rz * R[2, 2]
+        rho = math.hypot(x, y)
+        r_c = math.hypot(rho, z)
+        az_c, el_c = math.atan2(y, x), math.atan2(z, rho)
+        rb = O[i, 6]
+        if r_c > rb:
+            half = math.asin(min(max(rb / max(r_c, 1e-12), 0.0), 1.0))
+            az_half = min(half / max(math.cos(min(abs(el_c) + half, math.pi / 2 - 1e-3)), 1e-3), math.pi)
+        else:
+            half = az_half = math.pi
+        lo_a, hi_a = az_c - az_half, az_c + az_half
+        lo_e, hi_e = max(el_c - half, -hv), min(el_c + half, hv)
+        if clip_h:
+            lo_a, hi_a = max(lo_a, -hh), min(hi_a, hh)
+        if not (lo_a <= hi_a and lo_e <= hi_e):
+            continue
+        S[0, k], S[1, k], S[2, k], S[3, k] = lo_a, lo_e, hi_a, hi_e
+        S[4, k], S[5, k], S[6, k], S[7, k], S[8, k] = math.inf, 0.0, 0.0, I[1, c], c
+        k += 1
+    return k
+
+
+@numba.njit(cache=True)
+def fan_dirs(S, k, R, vec):  # pragma: no cover - compiled
+    """The 9 x 9 fan of each live window as world unit directions (flat, [obstacle, el, az])."""
+    n = 0
+    for o in range(k):
+        wa, we = S[2, o] - S[0, o], S[3, o] - S[1, o]
+        for i in range(9):
+            el = S[1, o] + we * (i / 8.0)
+            ce, se = math.cos(el), math.sin(el)
+            for j in range(9):
+                az = S[0, o] + wa * (j / 8.0)
+                lx, ly, lz = ce * math.cos(az), ce * math.sin(az), se
+                vec[n] = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * lz
+                vec[n + 1] = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * lz
+                vec[n + 2] = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * lz
+                n += 3
+
+
+@numba.njit(cache=True)
+def fan_update(S, k, dist, gid, par, res, n_res, last):  # pragma: no cover - compiled
+    """One stage's results: each live obstacle's nearest ray on itself in range; windows shrunk
+    by 4 about the best ray (clipped to the FOV); an obstacle with nothing visible dropped, one
+    whose spacing is <= the final step (or every finite one at the ``last`` stage) moved to res
+    (range, az, el, candidate position). Returns (live obstacles, results)."""
+    rmin, rmax, hh, hv, step, clip_h = par[0], par[1], par[8], par[9], par[6], par[7] > 0.0
+    kn = 0
+    for o in range(k):
+        best, bi = math.inf, 0
+        g = S[7, o]
+        for r in range(81):
+            dd = dist[81 * o + r]
+            if gid[81 * o + r] == g and dd >= rmin and dd <= rmax and dd < best:
+                best, bi = dd, r
+        wa, we = S[2, o] - S[0, o], S[3, o] - S[1, o]
+        if best < S[4, o]:
+            S[4, o] = best
+            S[5, o] = S[0, o] + wa * ((bi % 9) / 8.0)
+            S[6, o] = S[1, o] + we * ((bi // 9) / 8.0)
+        wa, we = wa / 8.0, we / 8.0
+        if not S[4, o] < math.inf:
+            continue   # nothing of it visible: dropped
+        if max(wa, we) <= step or last:
+            res[n_res, 0], res[n_res, 1], res[n_res, 2], res[n_res, 3] = S[4, o], S[5, o], S[6, o], S[8, o]
+            n_res += 1
+            continue
+        for q in range(9):
+            S[q, kn] = S[q, o]
+        lo_a, hi_a = S[5, kn] - wa, S[5, kn] + wa
+        lo_e, hi_e = max(S[6, kn] - we, -hv), min(S[6, kn] + we, hv)
+        if clip_h:
+            lo_a, hi_a = max(lo_a, -hh), min(hi_a, hh)
+        S[0, kn], S[1, kn], S[2, kn], S[3, kn] = lo_a, lo_e, hi_a, hi_e
+        kn += 1
+    return kn, n_res
+
+
+@numba.njit(cache=True)
+def fan_finish(res, n_res, I, F):  # pragma: no cover - compiled
+    """The fan's results as detections: F[c, 11:17] = (range, az, el, unit direction), status 3."""
+    for q in range(n_res):
+        c = int(res[q, 3])
+        az, el = res[q, 1], res[q, 2]
+        ce = math.cos(el)
+        lx, ly, lz = ce * math.cos(az), ce * math.sin(az), math.sin(el)
+        F[c, 11], F[c, 12], F[c, 13] = res[q, 0], math.atan2(ly, lx), math.atan2(lz, math.hypot(lx, ly))
+        F[c, 14], F[c, 15], F[c, 16] = lx, ly, lz
+        I[3, c] = 3
