@@ -64,6 +64,7 @@ import numpy as np
 
 from sensors.detection import Detection, Frame
 from sensors.tracking import kalman
+from sensors.tracking.kernels import c64
 from sensors.tracking.kernels import los_update as kernels_los_update
 from sensors.tracking.kernels import mucm_world as kernels_mucm_world
 from sensors.tracking.validation import check_finite, check_positive, check_spd, check_time_step
@@ -379,8 +380,8 @@ class ConvertedMeasurementFilter:
         if self.conversion is Conversion.LOS_EKF and detection.frame is Frame.SPHERICAL:
             sr, sa, se = spherical_sigmas("ConvertedMeasurementFilter", detection)
             self.x, self.P = kernels_los_update(  # los_ekf.los_update of one track
-                self.x, self.P, _f64(detection.value), sr, sa, se,
-                _f64(detection.sensor_position_m), _f64(detection.sensor_rotation),
+                c64(self.x), c64(self.P), c64(detection.value), sr, sa, se,
+                c64(detection.sensor_position_m), c64(detection.sensor_rotation),
             )
         else:
             z, R = self.world_measurement(detection)
@@ -436,12 +437,7 @@ def world_mucm(det: Detection) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"world_conversion.detection.value[0] (range) = {r!r}: must be > 0 m")
     cov = check_spd("world_conversion", "detection.covariance", det.covariance, 3)
     sr, sa, se = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1]), math.sqrt(cov[2, 2])
-    return kernels_mucm_world(r, az, el, sr, sa, se, _f64(det.sensor_position_m), _f64(det.sensor_rotation))
-
-
-def _f64(a: np.ndarray) -> np.ndarray:
-    """a as a C-contiguous float64 array (the layout the compiled kernels are built for)."""
-    return a if a.dtype == np.float64 and a.flags.c_contiguous else np.ascontiguousarray(a, dtype=float)
+    return kernels_mucm_world(r, az, el, sr, sa, se, c64(det.sensor_position_m), c64(det.sensor_rotation))
 
 
 def _world_mucm_single(det: Detection) -> tuple[np.ndarray, np.ndarray]:
@@ -468,8 +464,8 @@ def batch_update(filters: list[ConvertedMeasurementFilter], detections: list[Det
                 raise ValueError(f"batch_update.detection.frame = {d.frame}: must be Frame.SPHERICAL")
         sigmas = [spherical_sigmas("batch_update", d) for d in detections]
         for f, d, (sr, sa, se) in zip(filters, detections, sigmas):
-            f.x, f.P = kernels_los_update(f.x, f.P, _f64(d.value), sr, sa, se,
-                                          _f64(d.sensor_position_m), _f64(d.sensor_rotation))
+            f.x, f.P = kernels_los_update(c64(f.x), c64(f.P), c64(d.value), sr, sa, se,
+                                          c64(d.sensor_position_m), c64(d.sensor_rotation))
             f._cache = None
         return
     X = np.array([f.x for f in filters])

@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from sensors.detection import Detection, Frame
-from sensors.tracking.kernels import cv_predict
+from sensors.tracking.kernels import c64, cv_predict
 from sensors.tracking.validation import check_finite, check_positive, check_spd, check_time_step
 
 _I3 = np.eye(3)
@@ -85,8 +85,8 @@ def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q_psd: float) -> tuple[np
     One track (x (6,), P (6, 6), float64) takes the compiled ``kernels.cv_predict`` (the same
     algebra written by blocks); a stack takes ``F P F^T + Q`` with arrays.
     """
-    if x.ndim == 1 and P.ndim == 2 and x.dtype == np.float64 and P.dtype == np.float64:
-        return cv_predict(x, P, float(dt_s), float(q_psd))
+    if x.ndim == 1 and P.ndim == 2:
+        return cv_predict(c64(x), c64(P), float(dt_s), float(q_psd))
     F = transition(dt_s)
     return x @ F.T, F @ P @ F.T + process_noise(dt_s, q_psd)
 

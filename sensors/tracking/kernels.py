@@ -11,7 +11,9 @@ against its reference to ~1e-12:
 - ``spd_ok``: validation.check_spd's finite, symmetric and Cholesky tests.
 
 All return new arrays (the inputs are not modified). Compiled on first use
-and cached on disk (cache=True).
+and cached on disk (cache=True); callers pass array arguments through
+``c64`` so that each kernel is built for one layout only (C-contiguous,
+writable float64; another layout would compile another specialisation).
 """
 
 from __future__ import annotations
@@ -20,6 +22,13 @@ import math
 
 import numba
 import numpy as np
+
+
+def c64(a) -> np.ndarray:
+    """``a`` itself if it is a C-contiguous writable float64 array, else a copy that is."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
 
 
 @numba.njit(cache=True)

@@ -127,7 +127,7 @@ def los_update(x, P, z, sigmas, sensor_position, rotation):
     sigmas = np.asarray(sigmas, dtype=float)
     if x.ndim == 1 and z.ndim == 1 and sigmas.ndim == 1 and np.ndim(rotation) == 2:
         sr, sa, se = sigmas.tolist()
-        return kernels.los_update(np.asarray(x, dtype=float), np.asarray(P, dtype=float), z, sr, sa, se,
-                                  np.asarray(sensor_position, dtype=float), np.asarray(rotation, dtype=float))
+        c64 = kernels.c64
+        return kernels.los_update(c64(x), c64(P), c64(z), sr, sa, se, c64(sensor_position), c64(rotation))
     x, P = angle_update(x, P, z[..., 1:], sigmas[..., 1], sigmas[..., 2], sensor_position, rotation)
     return range_update(x, P, z[..., 0], sigmas[..., 0], sensor_position)

@@ -43,7 +43,7 @@ from sensors.tracking import kalman
 from sensors.tracking.converted import (
     Conversion, ConvertedMeasurementFilter, batch_update, world_conversion, world_mucm,
 )
-from sensors.tracking.kernels import gate_d2
+from sensors.tracking.kernels import c64, gate_d2
 from sensors.tracking.kalman import CVKalmanFilter
 from sensors.tracking.track import Track, TrackFilter
 from sensors.tracking.validation import check_finite, check_positive, check_spd
@@ -277,7 +277,8 @@ class TrackManager:
                 z[j] = check_finite("TrackManager", "detection.value", dets[j].value)[:3]
                 R[j] = check_spd("TrackManager", "detection.covariance", dets[j].covariance)[:3, :3]
             if n_c * n_d <= 64:  # a few pairs: one compiled d^2 each
-                full = np.array([[gate_d2(z[j], R[j], e.filter.x, e.filter.P) for j in range(n_d)] for e in cart])
+                full = np.array([[gate_d2(z[j], R[j], c64(e.filter.x), c64(e.filter.P)) for j in range(n_d)]
+                                 for e in cart])
             else:
                 X = np.array([e.filter.x[:3] for e in cart])
                 P = np.array([e.filter.P[:3, :3] for e in cart])
@@ -306,8 +307,8 @@ class TrackManager:
         if frame is Frame.SPHERICAL:
             z, R = world_mucm(det)
         elif frame is Frame.WORLD or frame is Frame.WORLD_STATE:
-            z = np.ascontiguousarray(check_finite("TrackManager", "detection.value", det.value)[:3])
-            R = np.ascontiguousarray(check_spd("TrackManager", "detection.covariance", det.covariance)[:3, :3])
+            z = c64(check_finite("TrackManager", "detection.value", det.value)[:3])
+            R = c64(check_spd("TrackManager", "detection.covariance", det.covariance)[:3, :3])
         else:
             return [math.inf] * len(cart)
         radar_ok = frame is Frame.SPHERICAL or frame is Frame.WORLD
@@ -316,7 +317,7 @@ class TrackManager:
         for e in cart:
             f = e.filter
             if radar_ok if isinstance(f, ConvertedMeasurementFilter) else linear_ok:
-                out.append(gate_d2(z, R, f.x, f.P))
+                out.append(gate_d2(z, R, c64(f.x), c64(f.P)))
             else:
                 out.append(math.inf)
         return out
