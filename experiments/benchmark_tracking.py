@@ -8,7 +8,9 @@ track, 50 tracks updated in <= 0.3 ms, and the closed loop's 90 Hz radar with
 2. one track, filter objects fed with Detections (predict + update), per variant;
 3. 50 tracks at once with stacked arrays: predict + decorrelated conversion + update;
 4. TrackManager, 5 obstacles per 90 Hz radar scan (association included), and
-   the implied real-time factor of the tracker alone.
+   the implied real-time factor of the tracker alone;
+5. TrackManager, one detection per call (the closed loop's pattern: each
+   sensor tick hands over its one return), 5 obstacles seen in turn at 90 Hz.
 """
 
 from __future__ import annotations
@@ -115,6 +117,27 @@ def bench_manager(repeat: int, n_obstacles: int = 5, n_scans: int = 270) -> floa
     return best
 
 
+def bench_manager_single(repeat: int, n_obstacles: int = 5, n_calls: int = 900) -> float:
+    """Mean time of one TrackManager.update call with one detection [s]."""
+    best = float("inf")
+    for r in range(repeat):
+        rng = np.random.default_rng(r)
+        p0 = np.column_stack([np.linspace(40, 110, n_obstacles), np.linspace(-20, 20, n_obstacles), np.zeros(n_obstacles)])
+        v = np.array([-10.0, 0.0, 0.0])
+        calls = []
+        for k in range(n_calls):
+            t = k * DT
+            sensor = np.array([8.0 * t, 0.0, 0.0])
+            calls.append([radar_detection(rng, t, p0[k % n_obstacles] + v * t, sensor, np.eye(3))])
+        tm = TrackManager()
+        t0 = CLOCK()
+        for dets in calls:
+            tm.update(dets)
+        best = min(best, (CLOCK() - t0) / n_calls)
+        assert len(tm.tracks) == n_obstacles
+    return best
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description="Tracker speed benchmark")
     p.add_argument("--repeat", type=int, default=5, help="batches per figure; the best is reported")
@@ -136,6 +159,8 @@ def main(argv: list[str] | None = None) -> None:
     ts = bench_manager(max(1, a.repeat // 2))
     print(f"4. TrackManager, 5 obstacles per 90 Hz scan: {1e3 * ts:6.3f} ms per scan -> tracker alone "
           f"{DT / ts:6.1f} x real time")
+    t1 = bench_manager_single(max(1, a.repeat // 2))
+    print(f"5. TrackManager, one detection per call, 5 tracks: {1e6 * t1:6.1f} us per call")
 
 
 if __name__ == "__main__":

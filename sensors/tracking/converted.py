@@ -380,7 +380,7 @@ class ConvertedMeasurementFilter:
         if self.conversion is Conversion.LOS_EKF and detection.frame is Frame.SPHERICAL:
             sr, sa, se = spherical_sigmas("ConvertedMeasurementFilter", detection)
             self.x, self.P = kernels_los_update(  # los_ekf.los_update of one track
-                c64(self.x), c64(self.P), c64(detection.value), sr, sa, se,
+                self.x, self.P, c64(detection.value), sr, sa, se,
                 c64(detection.sensor_position_m), c64(detection.sensor_rotation),
             )
         else:
@@ -464,7 +464,7 @@ def batch_update(filters: list[ConvertedMeasurementFilter], detections: list[Det
                 raise ValueError(f"batch_update.detection.frame = {d.frame}: must be Frame.SPHERICAL")
         sigmas = [spherical_sigmas("batch_update", d) for d in detections]
         for f, d, (sr, sa, se) in zip(filters, detections, sigmas):
-            f.x, f.P = kernels_los_update(c64(f.x), c64(f.P), c64(d.value), sr, sa, se,
+            f.x, f.P = kernels_los_update(f.x, f.P, c64(d.value), sr, sa, se,
                                           c64(d.sensor_position_m), c64(d.sensor_rotation))
             f._cache = None
         return

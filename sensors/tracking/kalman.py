@@ -15,6 +15,7 @@ stack of N tracks ((N, 6), (N, 6, 6)) in one call; F and Q are cached per
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -209,10 +210,14 @@ def batch_predict(filters: list, t_s: float) -> None:
     One by one with the compiled single-track kernel: for the few tracks of an encounter
     that is cheaper than stacking (stack x and P yourself and call ``predict`` for many).
     """
+    t_s = float(t_s)
     for f in filters:
-        dt = check_time_step(type(f).__name__, t_s - f.t_s)
+        dt = t_s - f.t_s
+        if not 0.0 <= dt < math.inf:
+            check_time_step(type(f).__name__, dt)  # raises
         if dt > 0.0:
-            f.x, f.P = predict(f.x, f.P, dt, f.q_psd)
+            x, P = f.x, f.P
+            f.x, f.P = cv_predict(x, P, dt, f.q_psd) if x.ndim == 1 else predict(x, P, dt, f.q_psd)
             if hasattr(f, "_cache"):
                 f._cache = None
-        f.t_s = float(t_s)
+        f.t_s = t_s

@@ -11,9 +11,10 @@ against its reference to ~1e-12:
 - ``spd_ok``: validation.check_spd's finite, symmetric and Cholesky tests.
 
 All return new arrays (the inputs are not modified). Compiled on first use
-and cached on disk (cache=True); callers pass array arguments through
-``c64`` so that each kernel is built for one layout only (C-contiguous,
-writable float64; another layout would compile another specialisation).
+and cached on disk (cache=True). Callers pass outside arrays (a
+detection's) through ``c64`` so that each kernel is built for one layout
+only (C-contiguous, writable float64); a filter's own x and P always are
+(another layout would only compile another specialisation, same results).
 """
 
 from __future__ import annotations

@@ -277,8 +277,7 @@ class TrackManager:
                 z[j] = check_finite("TrackManager", "detection.value", dets[j].value)[:3]
                 R[j] = check_spd("TrackManager", "detection.covariance", dets[j].covariance)[:3, :3]
             if n_c * n_d <= 64:  # a few pairs: one compiled d^2 each
-                full = np.array([[gate_d2(z[j], R[j], c64(e.filter.x), c64(e.filter.P)) for j in range(n_d)]
-                                 for e in cart])
+                full = np.array([[gate_d2(z[j], R[j], e.filter.x, e.filter.P) for j in range(n_d)] for e in cart])
             else:
                 X = np.array([e.filter.x[:3] for e in cart])
                 P = np.array([e.filter.P[:3, :3] for e in cart])
@@ -317,7 +316,7 @@ class TrackManager:
         for e in cart:
             f = e.filter
             if radar_ok if isinstance(f, ConvertedMeasurementFilter) else linear_ok:
-                out.append(gate_d2(z, R, c64(f.x), c64(f.P)))
+                out.append(gate_d2(z, R, f.x, f.P))
             else:
                 out.append(math.inf)
         return out
