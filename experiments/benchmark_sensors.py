@@ -121,7 +121,10 @@ def bench_count(n: int, seed: int, repeats: int) -> dict:
                                                                    float(dm))), saved["probe_distances"](g, dm, out_, rows_))[1]
     rc.nearest_points_list = lambda o, g, tt, dm: (trace.append(("near", np.array(o), np.asarray(g, int), dm)),
                                                    saved["nearest_points_list"](o, g, tt, dm))[1]
+    compiled = radar.compiled_calls
+    radar.compiled_calls = False   # the same MuJoCo calls through the bindings, where the trace sees them
     radar.measure(t, pose, world)
+    radar.compiled_calls = compiled
     for k in names:   # drop the instance attributes: the class methods are back
         delattr(rc, k)
     probe = rc.probe_geom

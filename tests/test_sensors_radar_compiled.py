@@ -1,7 +1,8 @@
-"""The radar's compiled update (``Radar.measure``) gives the same detections as the plain-float
-reference (``Radar.measure_reference``): same obstacles, same order, values to 1e-12 (the same
-random draws), range rates too, in worlds with straight-line and waypoint movers, meshes, and
-obstacles partly hidden or partly outside the FOV (the fan fallback)."""
+"""The radar's compiled update (``Radar.measure``, with MuJoCo's C functions called from the kernel
+or through the bindings) gives the same detections as the plain-float reference
+(``Radar.measure_reference``): same obstacles, same order, values to 1e-12 (the same random
+draws), range rates too, in worlds with straight-line and waypoint movers, meshes, and obstacles
+partly hidden or partly outside the FOV (the fan fallback)."""
 
 import os
 
@@ -10,6 +11,7 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from experiments.benchmark_sensors import ALT_M, random_obstacles  # noqa: E402
+from sensors.devices import mjc  # noqa: E402
 from sensors.devices.presets import make_sensor, preset  # noqa: E402
 from sensors.frames import SensorPose, rot_z  # noqa: E402
 from uavsim.obstacles import Obstacle, Shape, Static, Waypoints  # noqa: E402
@@ -17,7 +19,16 @@ from uavsim.world import build_world  # noqa: E402
 
 
 def _agree(name, world, poses, times, **over):
+    n_det = [0, 0]
+    for c, compiled in enumerate((True, False)):   # MuJoCo's C functions called by the kernel / the bindings
+        n_det[c], n_fan = _agree_one(compiled, name, world, poses, times, **over)
+    assert n_det[0] == n_det[1]
+    return n_det[0], n_fan
+
+
+def _agree_one(compiled, name, world, poses, times, **over):
     new = make_sensor(preset(name, **over), np.random.default_rng(5))
+    new.compiled_calls = compiled and mjc.available()
     ref = make_sensor(preset(name, **over), np.random.default_rng(5))
     n_det = 0
     for pose in poses:
@@ -70,14 +81,21 @@ def test_compiled_update_equals_the_reference_with_waypoints_and_meshes():
     assert n_det > 0
 
 
+def test_the_c_calls_agree_with_the_bindings():
+    assert mjc.available()   # MuJoCo 4.0 here: the compiled calls are used
+    assert mjc._self_check()
+
+
 def test_compiled_update_restores_the_movers_and_the_probe():
     world = build_world(random_obstacles(50, np.random.default_rng(1)), initial_position_m=(0.0, 0.0, ALT_M))
     d = world.data
     before = d.geom_xpos.copy(), d.xipos.copy()
-    radar = make_sensor(preset("usharp_patch"), np.random.default_rng(0))
-    for t in (0.0, 1.3, 2.6):
-        for pose in _poses():
-            radar.measure(t, pose, world)
+    for compiled in (True, False):
+        radar = make_sensor(preset("usharp_patch"), np.random.default_rng(0))
+        radar.compiled_calls = compiled
+        for t in (0.0, 1.3, 2.6):
+            for pose in _poses():
+                radar.measure(t, pose, world)
     np.testing.assert_array_equal(d.geom_xpos, before[0])
     np.testing.assert_array_equal(d.xipos, before[1])
     assert not world.raycaster._held

@@ -54,6 +54,7 @@ import mujoco
 import numpy as np
 
 from sensors.detection import Detection, Frame
+from sensors.devices import mjc
 from sensors.devices import radar_kernels as _k
 from sensors.devices.base import RangeSensorConfig, check_positive, fast_detections
 from sensors.devices.noise import require_rng
@@ -101,6 +102,9 @@ class Radar:
         self._wcache = None
         self._bufs: tuple | None = None
         self._pool, self._pool_i = np.zeros(0), 0   # standard normals drawn ahead (``_normals``)
+        # steps 1-2 in one compiled call with MuJoCo's C functions (False: through the Python bindings)
+        self.compiled_calls = mjc.available()
+        self._cbufs = None
         self._sig = np.array([config.sigma_range_m, config.sigma_angle_rad, config.sigma_angle_rad])
         self._cov = np.diag(self._sig ** 2)
         if config.fov_h_deg < 180.0 and config.fov_v_deg < 180.0:
@@ -290,13 +294,32 @@ class Radar:
         F = np.zeros((m, 17))
         par = np.array([cfg.min_range_m, cfg.max_range_m, -1.0 if self._cone is None else self._cone,
                         self._half_h + 1e-12, self._half_v + 1e-12, cfg.max_range_m + 1.0,
-                        math.radians(cfg.fan_step_deg), float(cfg.fov_h_deg < 360.0), self._half_h, self._half_v])
+                        math.radians(cfg.fan_step_deg), float(cfg.fov_h_deg < 360.0), self._half_h, self._half_v,
+                        mujoco.mjMAXVAL])
         rc = world.raycaster
         no_movers = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((2, 0, 3)), np.zeros((3, 0, 3)))
         b = self._bufs = (world, linear, O, I, F, [F[k, 1:7] for k in range(m)], F[:, 0], par,
                           world.data.geom_xpos[rc.probe_geom], np.zeros(3), np.zeros(3 * m), V, no_movers,
                           np.zeros((9, m)), np.zeros((m, 4)))
+        if self.compiled_calls:   # the buffers of update (sensors.devices.mjc)
+            ia = np.array(mjc.addresses() + (world.model._address, world.data._address, rc.probe_geom,
+                                             rc.bodyexclude), dtype=np.int64)
+            self._cbufs = (ia, np.zeros(3), np.zeros(3 * m), np.zeros(m), np.zeros(m, np.int32),
+                           np.ascontiguousarray(rc.geomgroup, dtype=np.uint8))
         return b
+
+    def _fan_fallback(self, t, p0, R, rc, O, I, F, par, n_c, S_fan, res) -> None:
+        """Step 3 for the candidates with status 2 (as ``_fan_stages``, compiled), movers held."""
+        k = _k.fan_init(n_c, O, I, p0, R, par, S_fan)
+        n_res = 0
+        for stage in range(16):
+            if not k:
+                break
+            _k.fan_dirs(S_fan, k, R, rc.direction_buffer(81 * k).reshape(-1))
+            dist, gid = rc.fan_buffer(p0, 81 * k, t, par[1])
+            k, n_res = _k.fan_update(S_fan, k, dist, gid, par, res, n_res, stage == 15)
+        _k.fan_finish(res, n_res, I, F)
+        self.n_fallback += n_res
 
     def _ready(self, k: int) -> tuple[np.ndarray, int]:
         """(pool, i): the next k standard normals of ``rng`` are pool[i:i + k] (not consumed)."""
@@ -329,46 +352,63 @@ class Radar:
         parts = rc.hold_parts()
         own = parts is not None
         xp, xi, S, AVO = parts if own else no_movers
-        if linear:
-            n_c = _k.cull(t, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
-        else:
-            O[:, 0:3] = world.motion.positions(t)
-            n_c = _k.cull(0.0, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
-        if not n_c:
-            return []
-        if own:
-            rc._held = held = True   # RayCaster.mark_held
-        else:
-            held = rc.hold(t)
-        try:
-            rc.probe_distances(I[1, :n_c].tolist(), par[5], gd_out, rows)
-            vec = rc._vec if n_c <= rc._cap else rc.direction_buffer(n_c).reshape(-1)   # room for n_c rays
-            n_los = _k.line_of_sight(n_c, O, I, F, par, p0, R, vec, probe, probe_saved)
-            if n_los:   # the line-of-sight rays, one mj_multiRay
-                dist, gid = rc.fan_buffer(p0, n_los, t, mujoco.mjMAXVAL)
+        noise = cfg.noise
+        if self.compiled_calls and linear and (own or not rc.n_movers or rc._held):
+            cb = self._cbufs
+            if cb is None or cb[0][3] != world.data._address:
+                self._bufs = None
+                _, linear, O, I, F, rows, gd_out, par, probe, probe_saved, z0, V, no_movers, S_fan, res = \
+                    self._buffers(world)
+                cb = self._cbufs
+            ia, pc, vec, dist, gid, gg = cb
+            n_max = O.shape[0]
+            pool, i0 = self._ready(3 * n_max) if noise else (z0, 0)
+            vals, truth = np.empty((n_max, 3)), np.empty(n_max, np.int64)
+            n_c, n_los, n_fan = _k.update(ia, t, O, I, F, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO, pc, vec,
+                                          dist, gid, gg, pool, i0, self._sig, noise, vals, truth)
+            if not n_c:
+                return []
+            if n_fan:
+                held = own
+                rc._held = rc._held or own
+                try:
+                    self._fan_fallback(t, p0, R, rc, O, I, F, par, n_c, S_fan, res)
+                finally:
+                    if held:
+                        rc.release()
             else:
-                dist, gid = rc._dist, rc._gid
-            noise = cfg.noise
-            pool, i0 = self._ready(3 * n_los) if noise else (z0, 0)
-            vals, truth = np.empty((n_los, 3)), np.empty(n_los, np.int64)
-            n_fan = _k.confirm(n_c, n_los, O, I, F, dist, gid, own, xp, xi, S, pool, i0, self._sig,
-                               noise, vals, truth)
-            if not n_fan and own:
-                rc._held = held = False   # the kernel put the movers back
-            elif n_fan:   # nearest point occluded or outside the FOV, but the obstacle may be partly visible
-                k = _k.fan_init(n_c, O, I, p0, R, par, S_fan)
-                n_res = 0
-                for stage in range(16):   # as _fan_stages
-                    if not k:
-                        break
-                    _k.fan_dirs(S_fan, k, R, rc.direction_buffer(81 * k).reshape(-1))
-                    dist, gid = rc.fan_buffer(p0, 81 * k, t, par[1])
-                    k, n_res = _k.fan_update(S_fan, k, dist, gid, par, res, n_res, stage == 15)
-                _k.fan_finish(res, n_res, I, F)
-                self.n_fallback += n_res
-        finally:
-            if held:
-                rc.release()
+                vals, truth = vals[:n_los], truth[:n_los]
+        else:
+            if linear:
+                n_c = _k.cull(t, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
+            else:
+                O[:, 0:3] = world.motion.positions(t)
+                n_c = _k.cull(0.0, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
+            if not n_c:
+                return []
+            if own:
+                rc._held = held = True   # RayCaster.mark_held
+            else:
+                held = rc.hold(t)
+            try:
+                rc.probe_distances(I[1, :n_c].tolist(), par[5], gd_out, rows)
+                vec = rc._vec if n_c <= rc._cap else rc.direction_buffer(n_c).reshape(-1)   # room for n_c rays
+                n_los = _k.line_of_sight(n_c, O, I, F, par, p0, R, vec, probe, probe_saved)
+                if n_los:   # the line-of-sight rays, one mj_multiRay
+                    dist, gid = rc.fan_buffer(p0, n_los, t, mujoco.mjMAXVAL)
+                else:
+                    dist, gid = rc._dist, rc._gid
+                pool, i0 = self._ready(3 * n_los) if noise else (z0, 0)
+                vals, truth = np.empty((n_los, 3)), np.empty(n_los, np.int64)
+                n_fan = _k.confirm(n_c, n_los, O, I, F, dist, gid, own, xp, xi, S, pool, i0, self._sig,
+                                   noise, vals, truth)
+                if not n_fan and own:
+                    rc._held = held = False   # the kernel put the movers back
+                elif n_fan:   # nearest point occluded or outside the FOV, but the obstacle may be partly visible
+                    self._fan_fallback(t, p0, R, rc, O, I, F, par, n_c, S_fan, res)
+            finally:
+                if held:
+                    rc.release()
         if n_fan:
             n = int(np.count_nonzero(I[3, :n_c] == 3))
             pool, i0 = self._ready(3 * n) if noise else (z0, 0)

@@ -16,7 +16,7 @@ buffers are packed:
   per line-of-sight ray j: range and sensor-axes unit direction (7:11), per
   candidate: (range, az, el) (11:14) and sensor-axes unit direction (14:17).
 - par: min range, max range, cone half-angle (< 0: none), half FOV h, v (+1e-12),
-  distmax of mj_geomDistance, and the fan's constants (below).
+  distmax of mj_geomDistance, the fan's constants (below), mjMAXVAL (10).
 """
 
 from __future__ import annotations
@@ -24,7 +24,9 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
+from sensors.devices.mjc import geom_distance, multi_ray
 from sensors.raycast import hold_kernel, restore_kernel
 
 __all__ = ["cull", "line_of_sight", "confirm", "compact", "fan_init", "fan_dirs", "fan_update", "fan_finish"]
@@ -265,3 +267,30 @@ def fan_finish(res, n_res, I, F):  # pragma: no cover - compiled
         F[c, 11], F[c, 12], F[c, 13] = res[q, 0], math.atan2(ly, lx), math.atan2(lz, math.hypot(lx, ly))
         F[c, 14], F[c, 15], F[c, 16] = lx, ly, lz
         I[3, c] = 3
+
+
+# ---------------------------------------------------------------- steps 1-2 in one call
+# (MuJoCo's C functions called directly, sensors.devices.mjc)
+
+
+@numba.njit(cache=True)
+def update(ia, t, O, I, F, par, p, R, probe, probe_saved, own, xp, xi, S, AVO, pc, vec, dist, gid, gg,
+           z, z0, sig, noise, out, truth):  # pragma: no cover - compiled
+    """cull, the nearest points (mj_geomDistance per candidate), line_of_sight, its rays (one
+    mj_multiRay) and confirm in one call. ia: addresses of mj_geomDistance, mj_multiRay, the
+    mjModel and the mjData, the probe geom id, bodyexclude. pc (3,), vec (3 m,), dist (m,),
+    gid (m,) int32: the rays' buffers; gg the geomgroup mask. The movers are left held
+    when the fan is needed. Returns (candidates, line-of-sight rays, candidates needing the fan)."""
+    n_c = cull(t, O, I, par, p, R, probe, probe_saved, own, xp, xi, S, AVO)
+    if n_c == 0:
+        return 0, 0, 0
+    base = F.ctypes.data
+    for k in range(n_c):
+        F[k, 0] = geom_distance(ia[0], ia[2], ia[3], ia[4], I[1, k], par[5], base + 8 * (17 * k + 1))
+    n_los = line_of_sight(n_c, O, I, F, par, p, R, vec, probe, probe_saved)
+    if n_los:
+        pc[0], pc[1], pc[2] = p[0], p[1], p[2]
+        multi_ray(ia[1], ia[2], ia[3], pc.ctypes.data, vec.ctypes.data, gg.ctypes.data, ia[5], gid.ctypes.data,
+                  dist.ctypes.data, n_los, par[10])
+    n_fan = confirm(n_c, n_los, O, I, F, dist, gid, own, xp, xi, S, z, z0, sig, noise, out, truth)
+    return n_c, n_los, n_fan
