@@ -220,7 +220,8 @@ def test_new_config_fields_are_validated():
 
 def test_compiled_residuals_agree_with_the_numpy_reference():
     """fit_kernel.residuals_one (what the solver uses) = _Problem.residuals_batch to 1e-12 (relative),
-    in every mode (normal / along-beam hits, circular tie, safe depth), with silhouettes."""
+    and fit_kernel.jacobian_exact = central differences, in every mode (normal / along-beam hits,
+    circular tie, safe depth), with silhouettes."""
     from sensors.shapes import fitting as F
 
     truth = Superellipsoid(3.0, 2.5, 3.5, 4, 4, 4, center_m=(20.0, -10.0, 8.0), yaw_rad=0.4)
@@ -242,9 +243,50 @@ def test_compiled_residuals_agree_with_the_numpy_reference():
                     th = np.concatenate([np.asarray(truth.center_m) + rng.normal(0, 0.5, 3),
                                          np.log(truth.sizes_m) + rng.normal(0, 0.2, 3),
                                          [0.4 + rng.normal(0, 0.2)], rng.uniform(1, 6, 2)])
-                    h = 1e-6 * np.maximum(1.0, np.abs(th))
-                    ref = prob.residuals_batch(np.vstack([th, th + np.diag(h)]))
-                    r = prob.residuals(th)
+                    ref = prob.residuals_batch(th[None])
+                    r = prob.residuals(th).copy()
                     assert np.all(np.abs(r - ref[0]) <= 1e-12 * (1.0 + np.abs(ref[0])))
-                    jac_ref = ((ref[1:] - ref[0]) / h[:, None]).T
-                    assert np.allclose(prob.jacobian(th), jac_ref, rtol=1e-6, atol=1e-6)
+                    # the exact Jacobian against central differences (a few entries sit on a kink:
+                    # a hinge, a clip or the floored incidence, where differences straddle two branches)
+                    jac = prob.jacobian(th)
+                    jc = np.empty_like(jac)
+                    for k in range(9):
+                        e = np.zeros(9)
+                        e[k] = 1e-5 * max(1.0, abs(th[k]))
+                        jc[:, k] = (prob.residuals(th + e) - prob.residuals(th - e)) / (2 * e[k])
+                    close = np.abs(jac - jc) <= 1e-4 * (1e-3 + np.abs(jc))
+                    assert np.mean(close) > 0.999 and np.all(close[-5:])
+
+
+def test_compiled_solver_matches_scipy_least_squares():
+    """fit_solver.solve_trf (the port of SciPy's trf) gives scipy.optimize.least_squares's solution
+    (same x to 1e-9, same cost and evaluation count) on cold starts of box and round fits."""
+    from scipy.optimize import least_squares
+
+    from sensors.shapes import fitting as F
+    from sensors.shapes.fit_solver import solve_trf
+
+    rng = np.random.default_rng(2)
+    for trial in range(6):
+        round_ = trial % 2 == 1
+        truth = (Superellipsoid(2.0, 2.0, 4.0, 1, 1, 10, center_m=(20.0, -10.0, 8.0)) if round_ else
+                 Superellipsoid(3.0, 2.5, 3.5, 4, 4, 4, center_m=(20.0, -10.0, 8.0), yaw_rad=0.4))
+        az = rng.uniform(0, 2 * math.pi)
+        o = np.asarray(truth.center_m) + 60 * np.array([math.cos(az), math.sin(az), 0.02])
+        sigma = 0.2 if trial % 3 == 0 else 0.07
+        pts = scan_superellipsoid(truth, o, 200, sigma, rng)
+        cfg = FitConfig(range_sigma_m=sigma)
+        org = np.broadcast_to(o, pts.shape).copy()
+        inv = np.zeros(len(pts), int)
+        prob = F._Problem(pts, org, cfg, F._silhouette_rays(pts, org, inv, cfg), (pts, org, inv))
+        prob.hit_mode = "beam" if trial % 4 == 1 else "normal"
+        prob.tie_weight = 200.0 if round_ else 0.0
+        lb = np.array([-np.inf] * 3 + [math.log(0.05)] * 3 + [-np.inf, 1.0, 1.0])
+        ub = np.array([np.inf] * 3 + [math.log(500.0)] * 3 + [np.inf, 1 + 1e-9 if round_ else 10.0, 10.0])
+        th0 = np.clip(F._cold_starts(prob, pts, org, cfg)[int(round_)], lb, ub)
+        ref = least_squares(prob.residuals, th0, jac=prob.jacobian, bounds=(lb, ub), method="trf", x_scale="jac",
+                            max_nfev=60, xtol=1e-3, ftol=1e-3)
+        x, cost, _, jac, nfev, status = solve_trf(th0, lb, ub, 1e-3, 1e-3, 1e-8, 60, prob._kernel_args())
+        assert nfev == ref.nfev and status == ref.status
+        assert np.allclose(x, ref.x, rtol=0, atol=1e-9) and cost == pytest.approx(ref.cost, rel=1e-10)
+        assert np.allclose(jac, ref.jac, rtol=1e-8, atol=1e-8)

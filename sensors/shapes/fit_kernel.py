@@ -161,3 +161,328 @@ def jacobian_fd(th, r0, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, f
         for i in range(m):
             jac[i, k] = (r[i] - r0[i]) / hk
     return jac
+
+
+# ------------------------------------------------------------------ analytic Jacobian (forward mode)
+# Parameters theta: centre (0-2), log sizes (3-5), yaw (6), exponents p = q (7) and r (8). Every
+# quantity below carries its derivative with respect to the nine parameters (arrays (9,) or (3, 9)).
+
+@numba.njit(cache=True)
+def _plane_jac(x0, x1, x2, dx, a0, a1, a2, e0, e2, dd, dn):
+    """``_plane`` plus its derivatives: dx (3, 9) the derivatives of x; fills dd (9,) and dn (3, 9).
+
+    Parameter k enters through dx[:, k], through log a_i (k = 3 + i: d lu_i = -1) and through the
+    exponents (k = 7: f_0 = f_1 = 2p, k = 8: f_2 = 2r).
+    """
+    au0, au1, au2 = abs(x0 / a0), abs(x1 / a1), abs(x2 / a2)
+    f0, f1, f2 = 2.0 * e0, 2.0 * e0, 2.0 * e2
+    lu0 = math.log(max(au0, 1e-300))
+    lu1 = math.log(max(au1, 1e-300))
+    lu2 = math.log(max(au2, 1e-300))
+    p0, p1, p2 = math.exp(f0 * lu0), math.exp(f1 * lu1), math.exp(f2 * lu2)
+    gam = p0 + p1 + p2
+    E = f0 * p0 + f1 * p1 + f2 * p2
+    ew2 = E / gam
+    ls = math.log(gam) / ew2
+    q0 = math.exp((f0 - 1.0) * (lu0 - ls))
+    q1 = math.exp((f1 - 1.0) * (lu1 - ls))
+    q2 = math.exp((f2 - 1.0) * (lu2 - ls))
+    g0, g1, g2 = (f0 / a0) * q0, (f1 / a1) * q1, (f2 / a2) * q2
+    gn = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+    gx = f0 * q0 * au0 + f1 * q1 * au1 + f2 * q2 * au2
+    em = math.exp(-ls)
+    A = 1.0 - em
+    d = A * gx / gn
+    s0 = 0.0 if x0 == 0.0 else math.copysign(1.0, x0)
+    s1 = 0.0 if x1 == 0.0 else math.copysign(1.0, x1)
+    s2 = 0.0 if x2 == 0.0 else math.copysign(1.0, x2)
+    r0 = 1.0 / x0 if au0 > 1e-300 else 0.0
+    r1 = 1.0 / x1 if au1 > 1e-300 else 0.0
+    r2 = 1.0 / x2 if au2 > 1e-300 else 0.0
+    ign = 1.0 / gn
+    for k in range(9):
+        dl0, dl1, dl2 = dx[0, k] * r0, dx[1, k] * r1, dx[2, k] * r2
+        da0 = da1 = da2 = df0 = df2 = 0.0  # parameter k through log a_i (k = 3 + i) and the exponents (7, 8)
+        if k == 3:
+            da0 = 1.0
+        elif k == 4:
+            da1 = 1.0
+        elif k == 5:
+            da2 = 1.0
+        elif k == 7:
+            df0 = 2.0
+        elif k == 8:
+            df2 = 2.0
+        df1 = df0
+        dl0 -= da0
+        dl1 -= da1
+        dl2 -= da2
+        dp0 = p0 * (df0 * lu0 + f0 * dl0)
+        dp1 = p1 * (df1 * lu1 + f1 * dl1)
+        dp2 = p2 * (df2 * lu2 + f2 * dl2)
+        dgam = dp0 + dp1 + dp2
+        dE = df0 * p0 + f0 * dp0 + df1 * p1 + f1 * dp1 + df2 * p2 + f2 * dp2
+        dew2 = (dE - ew2 * dgam) / gam
+        dls = (dgam / gam - ls * dew2) / ew2
+        dq0 = q0 * (df0 * (lu0 - ls) + (f0 - 1.0) * (dl0 - dls))
+        dq1 = q1 * (df1 * (lu1 - ls) + (f1 - 1.0) * (dl1 - dls))
+        dq2 = q2 * (df2 * (lu2 - ls) + (f2 - 1.0) * (dl2 - dls))
+        dg0 = (df0 * q0 + f0 * dq0) / a0 - g0 * da0
+        dg1 = (df1 * q1 + f1 * dq1) / a1 - g1 * da1
+        dg2 = (df2 * q2 + f2 * dq2) / a2 - g2 * da2
+        dgn = (g0 * dg0 + g1 * dg1 + g2 * dg2) * ign
+        dgx = ((df0 * q0 + f0 * dq0) * au0 + f0 * q0 * au0 * dl0 + (df1 * q1 + f1 * dq1) * au1
+               + f1 * q1 * au1 * dl1 + (df2 * q2 + f2 * dq2) * au2 + f2 * q2 * au2 * dl2)
+        dd[k] = (em * dls * gx + A * dgx - d * dgn) * ign
+        dn[0, k] = s0 * (dg0 - g0 * dgn * ign) * ign
+        dn[1, k] = s1 * (dg1 - g1 * dgn * ign) * ign
+        dn[2, k] = s2 * (dg2 - g2 * dgn * ign) * ign
+    return d, s0 * g0 * ign, s1 * g1 * ign, s2 * g2 * ign
+
+
+@numba.njit(cache=True)
+def _local_point(px, py, pz, c0, c1, c2, cy, sy, dx):
+    """Obstacle-frame coordinates of a world point and their derivatives (into dx (3, 9))."""
+    vx, vy, vz = px - c0, py - c1, pz - c2
+    x0, x1 = vx * cy + vy * sy, -vx * sy + vy * cy
+    dx[:, :] = 0.0
+    dx[0, 0], dx[0, 1] = -cy, -sy
+    dx[1, 0], dx[1, 1] = sy, -cy
+    dx[2, 2] = -1.0
+    dx[0, 6], dx[1, 6] = x1, -x0
+    return x0, x1, vz
+
+
+@numba.njit(cache=True)
+def _local_dir(bx, by, bz, cy, sy):
+    b0, b1 = bx * cy + by * sy, -bx * sy + by * cy
+    return b0, b1, bz  # d/dyaw: (b1, -b0, 0)
+
+
+@numba.njit(cache=True)
+def jacobian_exact(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs_dir, fs_tmax, closest,
+                           fs_weight, sil_o, sil_d, sil_sigma, sil_weight, sil_hinge, tie_weight, view, sph_log,
+                           sph_sign, depth_weight, depth_ref, log_prior_m, prior_sigma, sig, r0):
+    """The exact derivative (n_residuals, 9) of ``residuals_one`` at ``th``, whose residuals are ``r0``.
+
+    Kinks (hinges, clips, the floored incidence, the arg-max of the support function) take the
+    derivative of the active branch.
+    """
+    out = r0
+    jac = np.zeros((r0.shape[0], 9))
+    c0, c1, c2 = th[0], th[1], th[2]
+    a0, a1, a2 = math.exp(th[3]), math.exp(th[4]), math.exp(th[5])
+    cy, sy = math.cos(th[6]), math.sin(th[6])
+    e0, e2 = th[7], th[8]
+    dx = np.empty((3, 9))
+    dx2 = np.empty((3, 9))
+    dd = np.empty(9)
+    dn = np.empty((3, 9))
+    dtau = np.empty(9)
+    dlim = np.empty(9)
+    n = pts.shape[0]
+    for i in range(n):
+        x0, x1, x2 = _local_point(pts[i, 0], pts[i, 1], pts[i, 2], c0, c1, c2, cy, sy, dx)
+        d, m0, m1, m2 = _plane_jac(x0, x1, x2, dx, a0, a1, a2, e0, e2, dd, dn)
+        if not beam_mode:
+            for k in range(9):
+                jac[i, k] = dd[k] / sig
+            continue
+        b0, b1, b2 = _local_dir(dirs[i, 0], dirs[i, 1], dirs[i, 2], cy, sy)
+        cb = b0 * m0 + b1 * m1 + b2 * m2
+        den = abs(cb)
+        floored = den <= min_cos
+        if floored:
+            den = min_cos
+        tau = d / den
+        for k in range(9):
+            dc = b0 * dn[0, k] + b1 * dn[1, k] + b2 * dn[2, k]
+            if k == 6:
+                dc += b1 * m0 - b0 * m1
+            if floored:
+                dtau[k] = dd[k] / den
+            else:
+                dtau[k] = dd[k] / den - d * math.copysign(1.0, cb) * dc / (den * den)
+        lim = abs(tau) + reach_m
+        st = math.copysign(1.0, tau)
+        for k in range(9):
+            dlim[k] = st * dtau[k]
+        for _ in range(steps - 1):
+            y0, y1, y2 = x0 + tau * b0, x1 + tau * b1, x2 + tau * b2
+            for k in range(9):
+                dx2[0, k] = dx[0, k] + dtau[k] * b0
+                dx2[1, k] = dx[1, k] + dtau[k] * b1
+                dx2[2, k] = dx[2, k] + dtau[k] * b2
+            dx2[0, 6] += tau * b1
+            dx2[1, 6] -= tau * b0
+            d1, k0, k1, k2 = _plane_jac(y0, y1, y2, dx2, a0, a1, a2, e0, e2, dd, dn)
+            cb = b0 * k0 + b1 * k1 + b2 * k2
+            den = abs(cb)
+            floored = den <= 0.05
+            if floored:
+                den = 0.05
+            tn = tau + d1 / den
+            if tn > lim:
+                tau = lim
+                for k in range(9):
+                    dtau[k] = dlim[k]
+            elif tn < -lim:
+                tau = -lim
+                for k in range(9):
+                    dtau[k] = -dlim[k]
+            else:
+                tau = tn
+                for k in range(9):
+                    dc = b0 * dn[0, k] + b1 * dn[1, k] + b2 * dn[2, k]
+                    if k == 6:
+                        dc += b1 * k0 - b0 * k1
+                    if floored:
+                        dtau[k] += dd[k] / den
+                    else:
+                        dtau[k] += dd[k] / den - d1 * math.copysign(1.0, cb) * dc / (den * den)
+        for k in range(9):
+            jac[i, k] = dtau[k] / sig
+    row = n
+    for i in range(fs_org.shape[0]):
+        if out[row + i] == 0.0:
+            continue  # outside (or on the surface): the hinge is flat
+        o0, o1, o2 = _local_point(fs_org[i, 0], fs_org[i, 1], fs_org[i, 2], c0, c1, c2, cy, sy, dx)
+        b0, b1, b2 = _local_dir(fs_dir[i, 0], fs_dir[i, 1], fs_dir[i, 2], cy, sy)
+        t = fs_tmax[i]
+        dt = np.zeros(9)
+        if closest:
+            t, dt = _closest_t(o0, o1, o2, b0, b1, b2, dx, a0, a1, a2, th)
+            if t <= 0.0:
+                t = 0.0
+                dt[:] = 0.0
+            elif t >= fs_tmax[i]:
+                t = fs_tmax[i]
+                dt[:] = 0.0
+        _ray_point(o0, o1, o2, b0, b1, b2, t, dt, dx, dx2)
+        _plane_jac(o0 + t * b0, o1 + t * b1, o2 + t * b2, dx2, a0, a1, a2, e0, e2, dd, dn)
+        for k in range(9):
+            jac[row + i, k] = fs_weight * dd[k] / sig
+    row += fs_org.shape[0]
+    dy = np.empty((3, 9))
+    for i in range(sil_o.shape[0]):
+        o0, o1, o2 = _local_point(sil_o[i, 0], sil_o[i, 1], sil_o[i, 2], c0, c1, c2, cy, sy, dx)
+        b0, b1, b2 = _local_dir(sil_d[i, 0], sil_d[i, 1], sil_d[i, 2], cy, sy)
+        tstar, dts = _closest_t(o0, o1, o2, b0, b1, b2, dx, a0, a1, a2, th)
+        w0, w1, w2 = b0 / a0, b1 / a1, b2 / a2
+        wd = w0 * w0 + w1 * w1 + w2 * w2
+        h = 0.35 / math.sqrt(wd)
+        dh = np.empty(9)
+        for k in range(9):
+            dw0 = (b1 / a0 if k == 6 else 0.0) - (w0 if k == 3 else 0.0)
+            dw1 = (-b0 / a1 if k == 6 else 0.0) - (w1 if k == 4 else 0.0)
+            dw2 = -(w2 if k == 5 else 0.0)
+            dh[k] = -0.5 * h / wd * 2.0 * (w0 * dw0 + w1 * dw1 + w2 * dw2)
+        ys = np.empty(3)
+        for j in range(3):
+            off = j - 1.0
+            t = tstar + off * h
+            dt = dts + off * dh
+            _ray_point(o0, o1, o2, b0, b1, b2, t, dt, dx, dx2)
+            ys[j] = _plane_jac(o0 + t * b0, o1 + t * b1, o2 + t * b2, dx2, a0, a1, a2, e0, e2, dd, dn)[0]
+            dy[j, :] = dd
+        y0, y1, y2 = ys[0], ys[1], ys[2]
+        curv = y0 - 2 * y1 + y2
+        dref = dy[1].copy()
+        ref = y1
+        if curv > 1e-12:
+            ref = y1 - (y2 - y0) ** 2 / (8 * curv)
+            for k in range(9):
+                dcv = dy[0, k] - 2 * dy[1, k] + dy[2, k]
+                dg = dy[2, k] - dy[0, k]
+                dref[k] = dy[1, k] - (2 * (y2 - y0) * dg * curv - (y2 - y0) ** 2 * dcv) / (8 * curv * curv)
+        jmin = 0
+        if ys[1] < ys[jmin]:
+            jmin = 1
+        if ys[2] < ys[jmin]:
+            jmin = 2
+        ymin = ys[jmin]
+        lo = ymin - 0.5 * abs(y2 - y0)
+        if ref < lo:
+            sgn = math.copysign(1.0, y2 - y0)
+            for k in range(9):
+                dref[k] = dy[jmin, k] - 0.5 * sgn * (dy[2, k] - dy[0, k])
+            ref = lo
+        if ref > ymin:
+            dref[:] = dy[jmin]
+            ref = ymin
+        if sil_hinge and ref > 0.0:
+            dref[:] = 0.0
+        for k in range(9):
+            jac[row + i, k] = sil_weight * dref[k] / sil_sigma[i]
+    row += sil_o.shape[0]
+    jac[row, 3] = tie_weight
+    jac[row, 4] = -tie_weight
+    # depth prior: derivative of the arg-max sphere point's support value
+    w0, w1, w2 = view[0] * cy + view[1] * sy, -view[0] * sy + view[1] * cy, view[2]
+    i0, i2 = 1.0 / e0, 1.0 / e2
+    best = -math.inf
+    jb = 0
+    for j in range(sph_log.shape[0]):
+        v = sph_sign[j, 0] * math.exp(sph_log[j, 0] * i0) * a0 * w0 + sph_sign[j, 1] * math.exp(sph_log[j, 1] * i0) * a1 * w1
+        if w2 != 0.0:
+            v += sph_sign[j, 2] * math.exp(sph_log[j, 2] * i2) * a2 * w2
+        if v > best:
+            best = v
+            jb = j
+    s0 = sph_sign[jb, 0] * math.exp(sph_log[jb, 0] * i0) * a0
+    s1 = sph_sign[jb, 1] * math.exp(sph_log[jb, 1] * i0) * a1
+    s2 = sph_sign[jb, 2] * math.exp(sph_log[jb, 2] * i2) * a2 if w2 != 0.0 else 0.0
+    fac = depth_weight / 0.5 / best
+    jac[row + 1, 3] = fac * s0 * w0
+    jac[row + 1, 4] = fac * s1 * w1
+    jac[row + 1, 5] = fac * s2 * w2
+    jac[row + 1, 6] = fac * (s0 * w1 - s1 * w0)
+    l0 = sph_log[jb, 0] if s0 != 0.0 else 0.0
+    l1 = sph_log[jb, 1] if s1 != 0.0 else 0.0
+    l2 = sph_log[jb, 2] if s2 != 0.0 else 0.0
+    jac[row + 1, 7] = fac * (s0 * w0 * l0 + s1 * w1 * l1) * (-i0 * i0)
+    jac[row + 1, 8] = fac * s2 * w2 * l2 * (-i2 * i2)
+    if prior_sigma > 0:
+        for j in range(3):
+            jac[row + 2 + j, 3 + j] = 1.0 / prior_sigma
+    return jac
+
+
+@numba.njit(cache=True)
+def _closest_t(o0, o1, o2, b0, b1, b2, do, a0, a1, a2, th):
+    """t* = -(u . w) / (w . w) (u = o / a, w = b / a: closest approach in the size-normalised frame) and dt*."""
+    u0, u1, u2 = o0 / a0, o1 / a1, o2 / a2
+    w0, w1, w2 = b0 / a0, b1 / a1, b2 / a2
+    num = u0 * w0 + u1 * w1 + u2 * w2
+    den = w0 * w0 + w1 * w1 + w2 * w2
+    t = -num / den
+    dt = np.empty(9)
+    for k in range(9):
+        du0, du1, du2 = do[0, k] / a0, do[1, k] / a1, do[2, k] / a2
+        dw0 = b1 / a0 if k == 6 else 0.0
+        dw1 = -b0 / a1 if k == 6 else 0.0
+        dw2 = 0.0
+        if k == 3:
+            du0 -= u0
+            dw0 -= w0
+        elif k == 4:
+            du1 -= u1
+            dw1 -= w1
+        elif k == 5:
+            du2 -= u2
+            dw2 -= w2
+        dnum = du0 * w0 + u0 * dw0 + du1 * w1 + u1 * dw1 + du2 * w2 + u2 * dw2
+        dden = 2.0 * (w0 * dw0 + w1 * dw1 + w2 * dw2)
+        dt[k] = -(dnum * den - num * dden) / (den * den)
+    return t, dt
+
+
+@numba.njit(cache=True)
+def _ray_point(o0, o1, o2, b0, b1, b2, t, dt, do, dx):
+    """Derivatives (into dx (3, 9)) of the local point o + t b (b depends on the yaw only)."""
+    for k in range(9):
+        dx[0, k] = do[0, k] + dt[k] * b0
+        dx[1, k] = do[1, k] + dt[k] * b1
+        dx[2, k] = do[2, k] + dt[k] * b2
+    dx[0, 6] += t * b1
+    dx[1, 6] -= t * b0

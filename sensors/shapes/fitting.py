@@ -7,9 +7,10 @@ log semi-axes (3), yaw, horizontal exponent p = q and vertical exponent r
 90-degree yaw ambiguity harmless). The thesis fits nothing; eq. 4.40 is only
 its obstacle model.
 
-Residuals, solved by ``scipy.optimize.least_squares`` (trf, bounds; the
-Jacobian by forward differences of residuals vectorised over all nine
-perturbations at once; numpy/scipy only):
+Residuals, solved by ``scipy.optimize.least_squares`` (trf, bounds). The
+residual vector and its exact Jacobian are compiled (``fit_kernel``, numba;
+``_Problem.residuals_batch`` is the vectorised numpy reference they are tested
+against):
 
 - **hits**: signed distance of each hit to the surface / sigma, with the
   supporting-plane distance n . (x - x/s) of
@@ -101,7 +102,8 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from sensors.shapes.fit_kernel import jacobian_fd, residuals_one
+from sensors.shapes.fit_kernel import jacobian_exact, residuals_one
+from sensors.shapes.fit_solver import solve_trf
 from sensors.shapes.reconstruction import reconstruct_box
 from sensors.shapes.superellipsoid import Superellipsoid, superellipsoid_volume
 
@@ -557,17 +559,19 @@ class _Problem:
         return r
 
     def jacobian(self, th: np.ndarray) -> np.ndarray:
-        """Forward-difference Jacobian, all 9 perturbations in one vectorised evaluation.
+        """Exact Jacobian (``fit_kernel.jacobian_exact``, forward-mode derivatives of the compiled residuals).
 
         The residual at ``th`` itself is reused when ``residuals`` was just
-        called there with the same settings (least_squares always does).
+        called there with the same settings (least_squares always does). With
+        ``distance_refinements`` (numpy reference only): forward differences,
+        all 9 perturbations in one vectorised evaluation.
         """
         last = getattr(self, "_last", None)
         if not self.cfg.distance_refinements:
             fresh = not (last is not None and np.array_equal(last[0], th) and last[1] == self.hit_mode
                          and last[2] == self.depth_ratio and last[3] == self.tie_weight and last[4] is self.sil_o)
             r0 = self.residuals(th) if fresh else last[5]
-            return jacobian_fd(np.asarray(th, dtype=float), r0, *self._kernel_args())
+            return jacobian_exact(np.asarray(th, dtype=float), *self._kernel_args(), r0)
         h = 1e-6 * np.maximum(1.0, np.abs(th))
         if (last is not None and np.array_equal(last[0], th) and last[1] == self.hit_mode
                 and last[2] == self.depth_ratio and last[3] == self.tie_weight and last[4] is self.sil_o):
@@ -577,6 +581,37 @@ class _Problem:
             rr = self.residuals_batch(np.vstack([th, th + np.diag(h)]))
             r0, r = rr[0], rr[1:]
         return ((r - r0) / h[:, None]).T
+
+
+@dataclass(frozen=True)
+class _Solution:
+    """What the fitter uses of a least-squares solution (as ``scipy.optimize.OptimizeResult``)."""
+
+    x: np.ndarray
+    cost: float
+    jac: np.ndarray
+    nfev: int
+
+
+def _solve(prob: _Problem, th0: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> _Solution:
+    """Bounded least squares of ``prob``'s residuals from ``th0``: trf, x_scale "jac", ftol = xtol = tolerance.
+
+    Compiled (``fit_solver.solve_trf``, a port of SciPy's trf); with ``distance_refinements`` (numpy
+    reference residuals only) ``scipy.optimize.least_squares`` itself.
+    """
+    cfg = prob.cfg
+    if cfg.distance_refinements:
+        sol = least_squares(prob.residuals, th0, jac=prob.jacobian, bounds=(lb, ub), method="trf", x_scale="jac",
+                            max_nfev=cfg.max_nfev, xtol=cfg.tolerance, ftol=cfg.tolerance)
+        return _Solution(sol.x, float(sol.cost), sol.jac, int(sol.nfev))
+    x0 = np.asarray(th0, dtype=float)
+    if not np.all((x0 >= lb) & (x0 <= ub)):
+        raise ValueError("fit_superellipsoid: the start lies outside the parameter bounds")
+    x, cost, _, jac, nfev, status = solve_trf(x0, np.asarray(lb, float), np.asarray(ub, float), float(cfg.tolerance),
+                                              float(cfg.tolerance), 1e-8, int(cfg.max_nfev), prob._kernel_args())
+    if status == -3:
+        raise ValueError("fit_superellipsoid: the residuals are not finite at the start")
+    return _Solution(x, float(cost), jac, int(nfev))
 
 
 def _cold_starts(prob: _Problem, pts: np.ndarray, org: np.ndarray, cfg: FitConfig) -> list[np.ndarray]:
@@ -671,8 +706,7 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
         prob.tie_weight = 200.0 if round_section else 0.0
         lb, ub = bounds(round_section)
         th0 = np.clip(th0, lb, ub)
-        sol = least_squares(prob.residuals, th0, jac=prob.jacobian, bounds=(lb, ub), method="trf",
-                            x_scale="jac", max_nfev=cfg.max_nfev, xtol=cfg.tolerance, ftol=cfg.tolerance)
+        sol = _solve(prob, th0, lb, ub)
         nfev += sol.nfev
         sols.append((sol, round_section))
     # model selection (BIC): the circular section (p = q = 1, a = b) has two parameters less
@@ -695,8 +729,7 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
     if cfg.polish_residual and not safe_used and main_mode != cfg.polish_residual:
         # depth observed: polish the selected fit with the along-beam residual (same class and bounds)
         prob.hit_mode = cfg.polish_residual
-        pol = least_squares(prob.residuals, best.x, jac=prob.jacobian, bounds=(lb, ub), method="trf",
-                            x_scale="jac", max_nfev=cfg.max_nfev, xtol=cfg.tolerance, ftol=cfg.tolerance)
+        pol = _solve(prob, best.x, lb, ub)
         nfev += pol.nfev
         best = pol
     th_est = best.x.copy()
@@ -709,8 +742,7 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
         lb, ub = lb.copy(), ub.copy()
         lb[7:] = np.maximum(lb[7:], best.x[7:] - 1e-9)
         ub[7:] = np.minimum(ub[7:], best.x[7:] + 1e-9)
-        safe = least_squares(prob.residuals, np.clip(best.x, lb, ub), jac=prob.jacobian, bounds=(lb, ub), method="trf",
-                             x_scale="jac", max_nfev=cfg.max_nfev, xtol=cfg.tolerance, ftol=cfg.tolerance)
+        safe = _solve(prob, np.clip(best.x, lb, ub), lb, ub)
         nfev += safe.nfev
         best = safe
     th = best.x.copy()
