@@ -104,7 +104,7 @@ class Radar:
         self._pool, self._pool_i = np.zeros(0), 0   # standard normals drawn ahead (``_normals``)
         # steps 1-2 in one compiled call with MuJoCo's C functions (False: through the Python bindings)
         self.compiled_calls = mjc.available()
-        self._cbufs = None
+        self._cbufs = self._fused = None
         self._sig = np.array([config.sigma_range_m, config.sigma_angle_rad, config.sigma_angle_rad])
         self._cov = np.diag(self._sig ** 2)
         if config.fov_h_deg < 180.0 and config.fov_v_deg < 180.0:
@@ -301,11 +301,18 @@ class Radar:
         b = self._bufs = (world, linear, O, I, F, [F[k, 1:7] for k in range(m)], F[:, 0], par,
                           world.data.geom_xpos[rc.probe_geom], np.zeros(3), np.zeros(3 * m), V, no_movers,
                           np.zeros((9, m)), np.zeros((m, 4)))
-        if self.compiled_calls:   # the buffers of update (sensors.devices.mjc)
+        self._cbufs = self._fused = None
+        if mjc.available():   # the buffers of update (sensors.devices.mjc)
             ia = np.array(mjc.addresses() + (world.model._address, world.data._address, rc.probe_geom,
                                              rc.bodyexclude), dtype=np.int64)
             self._cbufs = (ia, np.zeros(3), np.zeros(3 * m), np.zeros(m), np.zeros(m, np.int32),
                            np.ascontiguousarray(rc.geomgroup, dtype=np.uint8))
+            parts = rc.hold_parts()
+            if linear and (parts is not None or not rc.n_movers):
+                # everything measure's fast path reads, in one tuple (see measure)
+                self._fused = (world, rc, ia, O, I, F, par, b[8], b[9], parts is not None) + (
+                    parts if parts is not None else no_movers) + self._cbufs[1:] + (np.zeros((m, 3)),
+                                                                                    np.zeros(m, np.int64), b[10])
         return b
 
     def _fan_fallback(self, t, p0, R, rc, O, I, F, par, n_c, S_fan, res) -> None:
@@ -340,8 +347,44 @@ class Radar:
 
     def measure(self, t_s: float, pose: SensorPose, world) -> list[Detection]:
         """One update (see the module docstring): the per-obstacle loops compiled
-        (sensors.devices.radar_kernels), the MuJoCo calls between them; the same results as
+        (sensors.devices.radar_kernels), with MuJoCo's C functions called from the kernel
+        (``compiled_calls``) or through the bindings between kernels; the same results as
         ``measure_reference`` (the same random draws, geometry to rounding)."""
+        fz = self._fused
+        if fz is None or fz[0] is not world or not self.compiled_calls or fz[1]._held:
+            return self._measure(t_s, pose, world)
+        # the common case in one kernel call: straight-line movers (or none), not held by a caller
+        _, rc, ia, O, I, F, par, probe, probe_saved, own, xp, xi, S, AVO, pc, vec, dist, gid, gg, vb, tb, z0 = fz
+        cfg = self.config
+        t = float(t_s)
+        p0, R = pose.position_m, pose.rotation
+        noise = cfg.noise
+        if noise:
+            if self._pool_i + 3 * len(O) > len(self._pool):
+                self._ready(3 * len(O))
+            pool, i0 = self._pool, self._pool_i
+        else:
+            pool, i0 = z0, 0
+        n_c, n_los, n_fan = _k.update(ia, t, O, I, F, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO, pc, vec,
+                                      dist, gid, gg, pool, i0, self._sig, noise, vb, tb)
+        if n_fan:   # the movers are still held (own): the fan, then the general tail
+            rc._held = rc._held or own
+            try:
+                self._fan_fallback(t, p0, R, rc, O, I, F, par, n_c, self._bufs[13], self._bufs[14])
+            finally:
+                if own:
+                    rc.release()
+            return self._tail(t, pose, world, n_c, 0, True, None, None)
+        if not n_los:
+            return []
+        if cfg.gives_range_rate:
+            return self._tail(t, pose, world, n_c, n_los, False, vb[:n_los].copy(), tb[:n_los])
+        if noise:
+            self._pool_i = i0 + 3 * n_los   # the normals used
+        return _detections(t, cfg.name, vb[:n_los].copy(), self._cov, p0, R, None, tb[:n_los].tolist())
+
+    def _measure(self, t_s: float, pose: SensorPose, world) -> list[Detection]:
+        """``measure`` in general: the MuJoCo calls through the bindings, movers of any motion."""
         cfg = self.config
         _, linear, O, I, F, rows, gd_out, par, probe, probe_saved, z0, V, no_movers, S_fan, res = self._buffers(world)
         t = float(t_s)
@@ -353,63 +396,44 @@ class Radar:
         own = parts is not None
         xp, xi, S, AVO = parts if own else no_movers
         noise = cfg.noise
-        if self.compiled_calls and linear and (own or not rc.n_movers or rc._held):
-            cb = self._cbufs
-            if cb is None or cb[0][3] != world.data._address:
-                self._bufs = None
-                _, linear, O, I, F, rows, gd_out, par, probe, probe_saved, z0, V, no_movers, S_fan, res = \
-                    self._buffers(world)
-                cb = self._cbufs
-            ia, pc, vec, dist, gid, gg = cb
-            n_max = O.shape[0]
-            pool, i0 = self._ready(3 * n_max) if noise else (z0, 0)
-            vals, truth = np.empty((n_max, 3)), np.empty(n_max, np.int64)
-            n_c, n_los, n_fan = _k.update(ia, t, O, I, F, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO, pc, vec,
-                                          dist, gid, gg, pool, i0, self._sig, noise, vals, truth)
-            if not n_c:
-                return []
-            if n_fan:
-                held = own
-                rc._held = rc._held or own
-                try:
-                    self._fan_fallback(t, p0, R, rc, O, I, F, par, n_c, S_fan, res)
-                finally:
-                    if held:
-                        rc.release()
-            else:
-                vals, truth = vals[:n_los], truth[:n_los]
+        if linear:
+            n_c = _k.cull(t, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
         else:
-            if linear:
-                n_c = _k.cull(t, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
+            O[:, 0:3] = world.motion.positions(t)
+            n_c = _k.cull(0.0, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
+        if not n_c:
+            return []
+        if own:
+            rc._held = held = True   # RayCaster.mark_held
+        else:
+            held = rc.hold(t)
+        try:
+            rc.probe_distances(I[1, :n_c].tolist(), par[5], gd_out, rows)
+            vec = rc._vec if n_c <= rc._cap else rc.direction_buffer(n_c).reshape(-1)   # room for n_c rays
+            n_los = _k.line_of_sight(n_c, O, I, F, par, p0, R, vec, probe, probe_saved)
+            if n_los:   # the line-of-sight rays, one mj_multiRay
+                dist, gid = rc.fan_buffer(p0, n_los, t, mujoco.mjMAXVAL)
             else:
-                O[:, 0:3] = world.motion.positions(t)
-                n_c = _k.cull(0.0, O, I, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO)
-            if not n_c:
-                return []
-            if own:
-                rc._held = held = True   # RayCaster.mark_held
-            else:
-                held = rc.hold(t)
-            try:
-                rc.probe_distances(I[1, :n_c].tolist(), par[5], gd_out, rows)
-                vec = rc._vec if n_c <= rc._cap else rc.direction_buffer(n_c).reshape(-1)   # room for n_c rays
-                n_los = _k.line_of_sight(n_c, O, I, F, par, p0, R, vec, probe, probe_saved)
-                if n_los:   # the line-of-sight rays, one mj_multiRay
-                    dist, gid = rc.fan_buffer(p0, n_los, t, mujoco.mjMAXVAL)
-                else:
-                    dist, gid = rc._dist, rc._gid
-                pool, i0 = self._ready(3 * n_los) if noise else (z0, 0)
-                vals, truth = np.empty((n_los, 3)), np.empty(n_los, np.int64)
-                n_fan = _k.confirm(n_c, n_los, O, I, F, dist, gid, own, xp, xi, S, pool, i0, self._sig,
-                                   noise, vals, truth)
-                if not n_fan and own:
-                    rc._held = held = False   # the kernel put the movers back
-                elif n_fan:   # nearest point occluded or outside the FOV, but the obstacle may be partly visible
-                    self._fan_fallback(t, p0, R, rc, O, I, F, par, n_c, S_fan, res)
-            finally:
-                if held:
-                    rc.release()
-        if n_fan:
+                dist, gid = rc._dist, rc._gid
+            pool, i0 = self._ready(3 * n_los) if noise else (z0, 0)
+            vals, truth = np.empty((n_los, 3)), np.empty(n_los, np.int64)
+            n_fan = _k.confirm(n_c, n_los, O, I, F, dist, gid, own, xp, xi, S, pool, i0, self._sig,
+                               noise, vals, truth)
+            if not n_fan and own:
+                rc._held = held = False   # the kernel put the movers back
+            elif n_fan:   # nearest point occluded or outside the FOV, but the obstacle may be partly visible
+                self._fan_fallback(t, p0, R, rc, O, I, F, par, n_c, S_fan, res)
+        finally:
+            if held:
+                rc.release()
+        return self._tail(t, pose, world, n_c, n_los, bool(n_fan), vals, truth)
+
+    def _tail(self, t, pose, world, n_c, n_los, after_fan, vals, truth) -> list[Detection]:
+        """The Detections from the confirmed candidates (status 3; compacted here after a fan):
+        noise (drawn ahead), range rates, Detection objects."""
+        cfg, noise = self.config, self.config.noise
+        _, linear, O, I, F, rows, gd_out, par, probe, probe_saved, z0, V, no_movers, S_fan, res = self._bufs
+        if after_fan:
             n = int(np.count_nonzero(I[3, :n_c] == 3))
             pool, i0 = self._ready(3 * n) if noise else (z0, 0)
             vals, truth = np.empty((n, 3)), np.empty(n, np.int64)
@@ -420,6 +444,7 @@ class Radar:
             return []
         if noise:
             self._pool_i += 3 * n   # the normals compact used
+        R = pose.rotation
         if cfg.gives_range_rate:
             sel = np.flatnonzero(I[3, :n_c] == 3)
             vel = V if linear else world.obstacle_states(t)[1]
@@ -429,7 +454,7 @@ class Radar:
             rr = rr.tolist()
         else:
             rr = None
-        return _detections(t, cfg.name, vals, self._cov, p0, R, rr, truth.tolist())
+        return _detections(t, cfg.name, vals, self._cov, pose.position_m, R, rr, truth.tolist())
 
     def measure_reference(self, t_s: float, pose: SensorPose, world) -> list[Detection]:
         """The update in plain Python floats (the reference the compiled ``measure`` is tested against)."""
