@@ -6,13 +6,15 @@ obstacles, each timed in the same run as the bare MuJoCo calls for the same rays
 Per obstacle count (random spheres, boxes, cylinders and ellipsoids within
 150 m, one in five moving) it prints:
 
-- radar (uSharp Patch, noise on): one ``Radar.measure`` vs a bare replay
-  of every MuJoCo query it made (the ``mj_geomDistance`` calls, the
-  line-of-sight rays (one ``mj_multiRay`` per update) and any fallback
-  ``mj_multiRay`` fans:
-  same rays), and vs
-  one bare ``mj_multiRay`` fan at 1 deg over the 50 x 30 deg FOV (what a
-  pure ray-fan radar would pay for its rays alone);
+- radar (uSharp Patch, noise on): one ``Radar.measure`` (everything: movers
+  placed and restored, culling, the casts, noise, Detections) vs a bare
+  replay through the Python bindings of every MuJoCo query it made (the
+  ``mj_geomDistance`` calls, the line-of-sight rays (one ``mj_multiRay``
+  per update) and any fallback ``mj_multiRay`` fans: same rays; recorded
+  with ``compiled_calls=False``, which makes the same calls through the
+  bindings); the same update with ``compiled_calls=False``; and one bare
+  ``mj_multiRay`` fan at 1 deg over the 50 x 30 deg FOV (what a pure
+  ray-fan radar would pay for its rays alone);
 - lidar (LW20/C, 140-ray sweep over 70 deg, aircraft moving): one
   ``Lidar.sweep`` (each ray its own pose and time, movers placed per ray)
   vs a bare ``mj_ray`` loop over the same origins and directions; and the
@@ -147,6 +149,9 @@ def bench_count(n: int, seed: int, repeats: int) -> dict:
                     mujoco.mj_geomDistance(m, d, probe, int(g), q[3], fromto)
 
     radar_us, bare_radar_us = _paired_median_us(lambda: radar.measure(t, pose, world), bare_radar, repeats)
+    radar.compiled_calls = False   # the same update with the MuJoCo calls through the Python bindings
+    radar_bindings_us = _median_us(lambda: radar.measure(t, pose, world), repeats)
+    radar.compiled_calls = compiled
     az, el = np.meshgrid(np.radians(np.arange(-25, 25.01, 1.0)), np.radians(np.arange(-15, 15.01, 1.0)))
     fan = np.ascontiguousarray(direction_from_angles(az.ravel(), el.ravel()).reshape(-1))
     nf = az.size
@@ -193,7 +198,8 @@ def bench_count(n: int, seed: int, repeats: int) -> dict:
         "radar_rays_per_update": n_trace_rays, "radar_geom_distances_per_update": n_trace_dist,
         "radar_mujoco_calls_per_update": n_trace_calls,
         "radar_us": radar_us, "radar_bare_same_calls_us": bare_radar_us,
-        "radar_ratio": radar_us / max(bare_radar_us, 1e-9),
+        "radar_ratio": radar_us / max(bare_radar_us, 1e-9), "radar_bindings_us": radar_bindings_us,
+        "radar_compiled_calls": bool(compiled),
         "radar_fan_1deg_rays": nf, "radar_fan_1deg_bare_us": fan_us,
         "lidar_rays": n_rays, "lidar_hits": int(np.isfinite(scan.range_m).sum()),
         "lidar_sweep_us": sweep_us, "lidar_sweep_with_detections_us": sweep_det_us,
@@ -313,6 +319,11 @@ def run(out: str | None = None, quick: bool = False, seed: int = 0, counts=None,
     checks.append(Check("closed_loop_sensing_ms_per_sim_s", loop["ms_per_sim_s"], "< 5", "ms", loop["ms_per_sim_s"] < 5))
     checks.append(Check("closed_loop_sensing_with_hooks_ms_per_sim_s", loop["ms_per_sim_s_with_hooks"], "< 5", "ms",
                         loop["ms_per_sim_s_with_hooks"] < 5))
+    print("radar with its MuJoCo calls through the Python bindings (compiled_calls=False): " + ", ".join(
+        f"{r['radar_bindings_us']:.1f} us ({r['radar_bindings_us'] / max(r['radar_bare_same_calls_us'], 1e-9):.2f} x)"
+        f" at {r['n_obstacles']}" for r in rows))
+    for c in checks:
+        print(f"  {'PASS' if c.passed else 'FAIL'}  {c.name}: {c.value:.2f} {c.unit} (target {c.target})")
     figures = {"rows": rows, "closed_loop": loop, "lidar_in_the_loop": lidar_loop}
     if out is not None:
         write_results(out, "benchmark_sensors", {"seed": seed, "quick": quick, "counts": list(counts),
