@@ -290,3 +290,9 @@ def test_compiled_solver_matches_scipy_least_squares():
         assert nfev == ref.nfev and status == ref.status
         assert np.allclose(x, ref.x, rtol=0, atol=1e-9) and cost == pytest.approx(ref.cost, rel=1e-10)
         assert np.allclose(jac, ref.jac, rtol=1e-8, atol=1e-8)
+
+
+def test_warm_up_runs():
+    from sensors.shapes.fitting import warm_up
+
+    warm_up()  # loads the compiled kernels; no result

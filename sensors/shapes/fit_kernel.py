@@ -1,4 +1,4 @@
-"""Compiled (numba) residual vector and forward-difference Jacobian of the superellipsoid fit.
+"""Compiled (numba) residual vector and exact Jacobian of the superellipsoid fit.
 
 The same residuals as ``fitting._Problem.residuals_batch`` (the numpy
 reference, thesis eq. 4.40 model; see the ``fitting`` module docstring for
@@ -10,8 +10,8 @@ circular tie (1), depth prior (1), size prior (3, if enabled).
 
 Free-space rays whose tested point has max_i |x_i / a_i| > 1 are outside
 (Gamma > 1, so the signed distance is > 0 and the hinge min(0, d) is exactly
-0): they are skipped. The Jacobian uses the same steps as the reference,
-h_k = 1e-6 max(1, |theta_k|), and reuses the residual at theta.
+0): they are skipped. ``jacobian_exact`` carries the derivatives with respect
+to the nine parameters through the same computation (forward mode).
 """
 
 from __future__ import annotations
@@ -49,12 +49,8 @@ def _plane(x0, x1, x2, a0, a1, a2, e0, e1, e2):
 @numba.njit(cache=True)
 def residuals_one(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs_dir, fs_tmax, closest,
                   fs_weight, sil_o, sil_d, sil_sigma, sil_weight, sil_hinge, tie_weight, view, sph_log, sph_sign,
-                  depth_weight, depth_ref, log_prior_m, prior_sigma, sig, out, depth=True):
-    """Fill ``out`` with the residual vector at ``th`` (9,) (see the module docstring for its layout).
-
-    ``depth`` False leaves the depth-prior entry of ``out`` as it is (the Jacobian's centre, c and r
-    columns: with a horizontal view the support function does not depend on them).
-    """
+                  depth_weight, depth_ref, log_prior_m, prior_sigma, sig, out):
+    """Fill ``out`` with the residual vector at ``th`` (9,) (see the module docstring for its layout)."""
     c0, c1, c2 = th[0], th[1], th[2]
     a0, a1, a2 = math.exp(th[3]), math.exp(th[4]), math.exp(th[5])
     cy, sy = math.cos(th[6]), math.sin(th[6])
@@ -123,8 +119,6 @@ def residuals_one(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs_
     if prior_sigma > 0:
         for j in range(3):
             out[k + 2 + j] = (th[3 + j] - log_prior_m) / prior_sigma
-    if not depth:
-        return
     # depth: support function along the horizontal view direction on the fixed sphere points
     w0, w1, w2 = view[0] * cy + view[1] * sy, -view[0] * sy + view[1] * cy, view[2]
     i0, i2 = 1.0 / e0, 1.0 / e2
@@ -136,31 +130,6 @@ def residuals_one(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs_
         if v > best:
             best = v
     out[k + 1] = depth_weight / 0.5 * math.log(2.0 * best / depth_ref)
-
-
-@numba.njit(cache=True)
-def jacobian_fd(th, r0, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs_dir, fs_tmax, closest,
-                fs_weight, sil_o, sil_d, sil_sigma, sil_weight, sil_hinge, tie_weight, view, sph_log, sph_sign,
-                depth_weight, depth_ref, log_prior_m, prior_sigma, sig):
-    """Forward-difference Jacobian (n_residuals, 9) around ``th`` with residual ``r0`` there."""
-    m = r0.shape[0]
-    jac = np.empty((m, 9))
-    r = np.empty(m)
-    th2 = th.copy()
-    i_depth = pts.shape[0] + fs_org.shape[0] + sil_o.shape[0] + 1
-    for k in range(9):
-        hk = 1e-6 * max(1.0, abs(th[k]))
-        th2[k] = th[k] + hk
-        # the depth prior depends on a, b, yaw, p only (and c, r if the view is not horizontal)
-        dep = view[2] != 0.0 or k == 3 or k == 4 or k == 6 or k == 7
-        r[i_depth] = r0[i_depth]
-        residuals_one(th2, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs_dir, fs_tmax, closest,
-                      fs_weight, sil_o, sil_d, sil_sigma, sil_weight, sil_hinge, tie_weight, view, sph_log,
-                      sph_sign, depth_weight, depth_ref, log_prior_m, prior_sigma, sig, r, dep)
-        th2[k] = th[k]
-        for i in range(m):
-            jac[i, k] = (r[i] - r0[i]) / hk
-    return jac
 
 
 # ------------------------------------------------------------------ analytic Jacobian (forward mode)

@@ -108,7 +108,7 @@ from sensors.shapes.reconstruction import reconstruct_box
 from sensors.shapes.superellipsoid import Superellipsoid, superellipsoid_volume
 
 __all__ = ["FitConfig", "FitResult", "fit_superellipsoid", "OnlineShapeFitter", "signed_distance_local",
-           "beam_distance_local"]
+           "beam_distance_local", "warm_up"]
 
 
 @dataclass(frozen=True)
@@ -768,6 +768,16 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
                      depth_std_m=depth_std, safe_depth_used=bool(safe_used), estimate=estimate,
                      size_std_rel=tuple(float(v) for v in size_std), volume_std_rel=float(vol_std),
                      coverage_margin_rel=float(margin), hit_residual=prob.hit_mode)
+
+
+def warm_up() -> None:
+    """Load (or, on a fresh machine, compile: ~20 s once, then cached) the compiled fit kernels.
+
+    Their first call in a process costs ~0.05-0.3 s of loading; a caller that times its fits (the
+    closed loop) can call this once at set-up so the first fit is not charged for it.
+    """
+    pts = np.array([[10.0, 0.1 * i, 0.05 * (i % 3)] for i in range(8)])
+    fit_superellipsoid(pts, np.zeros(3), FitConfig())
 
 
 def _size_std(jac: np.ndarray, th: np.ndarray, circular: bool) -> tuple[np.ndarray, float]:
