@@ -10,8 +10,20 @@ import math
 import numpy as np
 
 
+_F64 = np.dtype(np.float64)
+_isfinite = math.isfinite
+
+
 def finite_vector(owner: str, name: str, value, length: int = 3) -> np.ndarray:
-    """``value`` as a float array of shape (length,) with finite entries."""
+    """``value`` as a float array of shape (length,) with finite entries.
+
+    A float64 ndarray of shape (3,) with finite entries is returned as is
+    after a check on plain floats (the planners' hot path).
+    """
+    if type(value) is np.ndarray and value.shape == (3,) and length == 3 and (value.dtype is _F64 or value.dtype == _F64):
+        x, y, z = value.tolist()
+        if _isfinite(x) and _isfinite(y) and _isfinite(z):
+            return value
     arr = np.asarray(value, dtype=float)
     if arr.shape != (length,):
         raise ValueError(f"{owner}.{name} = {value!r}: must have shape ({length},), got {arr.shape}")

@@ -45,26 +45,28 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from planners._checks import finite_number, finite_vector
-from planners.closest_approach import cpa_unchecked
+from planners.closest_approach import cpa_rows
 from planners.command import Command
-from planners.guidance import GuidanceConfig, command_from_velocity, velocity_to_command
+from planners.guidance import GuidanceConfig, command_from_xyz
 from planners.obstacle import ObstacleSet
-from planners.potential_field import K_HAT, FieldConfig, attraction, obstacle_angle, repulsion_gain, swirl
+from planners.potential_field import (FieldConfig, attraction_xyz, obstacle_angle_xyz,
+                                      repulsion_term)
 from planners.rules import (EncounterType, Manoeuvre, choose_manoeuvre, classify_encounter, flight_phase,
                              horizontal_rule, static_side)
 from planners.waypoints import GlobalPath, WaypointTracker
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class OwnState:
-    """Own aircraft as the planner sees it: world position [m] and velocity [m/s]."""
+    """Own aircraft as the planner sees it: world position [m] and velocity [m/s] (both checked)."""
 
     position_m: np.ndarray
     velocity_mps: np.ndarray
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "position_m", finite_vector("OwnState", "position_m", self.position_m))
-        object.__setattr__(self, "velocity_mps", finite_vector("OwnState", "velocity_mps", self.velocity_mps))
+    def __init__(self, position_m, velocity_mps) -> None:
+        d = self.__dict__
+        d["position_m"] = finite_vector("OwnState", "position_m", position_m)
+        d["velocity_mps"] = finite_vector("OwnState", "velocity_mps", velocity_mps)
 
 
 @runtime_checkable
@@ -122,6 +124,9 @@ class _Engagement:
     turn_sign: float          # +1 right (swirl k x d0), -1 left
     left_axis: np.ndarray     # horizontal axis to the left of the course at engagement
     vertical_sign: float      # -1: swirl under (DESCEND_STEEPER), 0: none
+
+    def __post_init__(self) -> None:
+        self.left_axis_xyz = tuple(self.left_axis.tolist())
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,115 +191,134 @@ class PotentialFieldAvoider:
     def plan(self, own: OwnState, obstacles: ObstacleSet) -> Plan:
         """Pseudo-codes 1 and 2 for one step; :meth:`step` turns the plan into a Command.
 
-        CPA and the threat test run vectorised over all N obstacles; the
-        field and the engagement logic only over the candidates (threats and
-        engaged or passed obstacles).
+        CPA and the threat test run over all N obstacles; the field and the
+        engagement logic only over the candidates (threats and engaged or
+        passed obstacles). Plain floats inside (N is a handful).
         """
         _check_step_inputs("PotentialFieldAvoider", own, obstacles)
+        vd, f_at, f_rep, threats, level_off = self._plan(own, obstacles)
+        return Plan(np.array(vd), np.array(f_at), np.array(f_rep),
+                    np.array(threats, dtype=np.int64) if threats else _NO_THREATS,
+                    {tid: e.manoeuvre for tid, e in self._eng.items() if e.state is EngagementState.ENGAGED},
+                    not (f_rep[0] != 0.0 or f_rep[1] != 0.0 or f_rep[2] != 0.0) and not level_off)
+
+    def _plan(self, own: OwnState, obstacles: ObstacleSet):
+        """(desired velocity, f_at, f_rep, threat rows by t_CPA, level_off) as float tuples and a list."""
         cfg = self.config
-        p, v = own.position_m, own.velocity_mps
-        speed = math.sqrt(float(v @ v))
+        p = own.position_m
+        px, py, pz = pt = tuple(p.tolist())
+        vx, vy, vz = vt = tuple(own.velocity_mps.tolist())
+        v2 = vx * vx + vy * vy + vz * vz
+        speed = math.sqrt(v2)
         if self.tracker is None:
             self.tracker = WaypointTracker(self.path, p)
-        st = obstacles.static
-        if st.any():
+        lists = obstacles.lists()
+        n = len(lists[0])
+        if lists[7]:  # any static obstacle
+            st = obstacles.static
             self.tracker.update(p, obstacles.position_m[st], obstacles.safety_radius_m[st])
         else:
-            self.tracker.update(p)
-        p_close, p_next = self.tracker.targets(p)
-        f_at = attraction(p, p_close, p_next, cfg.field.alpha_pf,
-                          max(speed, 1.0) * cfg.field.path_capture_time_s)
-        f_rep = np.zeros(3)
-        threats = _NO_THREATS
+            self.tracker.update_xyz(px, py, pz)
+        p_close, p_next = self.tracker.targets_xyz(px, py, pz)
+        f_at = attraction_xyz(pt, p_close, p_next, cfg.field.alpha_pf,
+                              max(speed, 1.0) * cfg.field.path_capture_time_s)
+        f_rep = (0.0, 0.0, 0.0)
+        threats: list = []
         level_off = False
-        if len(obstacles):
-            P, W = obstacles.position_m, obstacles.velocity_mps
-            t, d = cpa_unchecked(p, v, P, W)
-            rel = P - p
-            known = np.einsum("ij,ij->i", rel, rel) <= obstacles.detection_radius_m * obstacles.detection_radius_m
-            threat = known & (t > 0.0) & (d < obstacles.safety_radius_m)
-            threats = np.flatnonzero(threat)
-            if threats.size > 1:
-                threats = threats[np.argsort(t[threats], kind="stable")]
-            if threats.size or self._eng:
-                f_rep, level_off, f_at = self._field(obstacles, p, v, speed, t, threat, known, threats, f_at, p_next)
+        if n:
+            P, W, rs, rd = lists[1], lists[2], lists[4], lists[6]
+            t, d = cpa_rows(pt, vt, v2, P, W)
+            known, threat = [], []
+            for i in range(n):
+                bx, by, bz = P[i]
+                rx, ry, rz = bx - px, by - py, bz - pz
+                k = rx * rx + ry * ry + rz * rz <= rd[i] * rd[i]
+                known.append(k)
+                threat.append(k and t[i] > 0.0 and d[i] < rs[i])
+            threats = [i for i in range(n) if threat[i]]
+            if len(threats) > 1:
+                threats.sort(key=t.__getitem__)  # stable: ties keep the row order
+            if threats or self._eng:
+                f_rep, level_off, f_at = self._field(obstacles, lists, pt, vt, speed, t, threat, known,
+                                                     threats, f_at, p_next)
         elif self._eng:
             self._eng.clear()
-        f = f_at + f_rep
+        fx, fy, fz = f_at[0] + f_rep[0], f_at[1] + f_rep[1], f_at[2] + f_rep[2]
         if level_off:
-            f = np.array([f[0], f[1], 0.0])
-        nf = math.sqrt(float(f @ f))
-        direction = f / nf if nf > 0.0 else (v / speed if speed > 0.0 else np.array([0.0, 1.0, 0.0]))
-        return Plan(direction * cfg.airspeed_mps, f_at, f_rep, threats,
-                    {tid: e.manoeuvre for tid, e in self._eng.items() if e.state is EngagementState.ENGAGED},
-                    not bool(np.any(f_rep)) and not level_off)
+            fz = 0.0
+        nf = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if nf > 0.0:
+            dx, dy, dz = fx / nf, fy / nf, fz / nf
+        elif speed > 0.0:
+            dx, dy, dz = vx / speed, vy / speed, vz / speed
+        else:
+            dx, dy, dz = 0.0, 1.0, 0.0
+        a = cfg.airspeed_mps
+        return (dx * a, dy * a, dz * a), f_at, f_rep, threats, level_off
 
-    def _field(self, obs, p, v, speed, t, threat, known, threats, f_at, p_next):
+    def _field(self, obs, lists, p, v, speed, t, threat, known, threats, f_at, p_next):
         """Engagement update and the summed repulsion over the candidates; returns (f_rep, level_off, f_at)."""
-        ids = obs.track_id.tolist()
+        zero = (0.0, 0.0, 0.0)
+        ids, P, W, rc, rs, ra = lists[:6]
         index = {tid: k for k, tid in enumerate(ids)}
         for tid in [x for x in self._eng if x not in index]:
             del self._eng[tid]
-        cand = sorted(set(threats.tolist()).union(index[tid] for tid in self._eng))
+        cand = sorted(set(threats).union(index[tid] for tid in self._eng))
         if not cand:
-            return np.zeros(3), False, f_at
-        c = np.array(cand, dtype=np.int64)
-        tc = t[c]
-        d0 = p - (obs.position_m[c] + obs.velocity_mps[c] * np.maximum(tc, 0.0)[:, None])
-        dist0 = np.sqrt(np.einsum("ij,ij->i", d0, d0))
-        theta = obstacle_angle(f_at, d0)
-        ra = obs.action_radius_m[c]
-        t_l, dist_l, theta_l, ra_l = tc.tolist(), dist0.tolist(), theta.tolist(), ra.tolist()
-        threat_l, known_l = threat[c].tolist(), known[c].tolist()
+            return zero, False, f_at
+        px, py, pz = p
         h = 1.0 + self.config.field.hysteresis_frac
-        for j, k in enumerate(cand):
+        geo = {}
+        for k in cand:
+            tk = t[k]
+            tc = tk if tk > 0.0 else 0.0
+            (bx, by, bz), (wx, wy, wz) = P[k], W[k]
+            d0 = (px - (bx + wx * tc), py - (by + wy * tc), pz - (bz + wz * tc))
+            dist = math.sqrt(d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2])
+            theta = obstacle_angle_xyz(f_at, d0)
+            geo[k] = (d0, dist)
             tid = ids[k]
             e = self._eng.get(tid)
             if e is None:
-                if threat_l[j] and dist_l[j] <= ra_l[j] and theta_l[j] <= self._theta_cut:
-                    self._eng[tid] = self._engage(p, v, obs.position_m[k], obs.velocity_mps[k],
-                                                  bool(obs.static[k]), p_next)
+                if threat[k] and dist <= ra[k] and theta <= self._theta_cut:
+                    self._eng[tid] = self._engage(np.array(p), np.array(v), obs.position_m[k], obs.velocity_mps[k],
+                                                  bool(obs.static[k]), np.array(p_next))
             elif e.state is EngagementState.ENGAGED:
-                if t_l[j] <= 0.0 or theta_l[j] > self._theta_cut:
+                if tk <= 0.0 or theta > self._theta_cut:
                     e.state = EngagementState.PASSED
-                elif dist_l[j] > ra_l[j] * h or not known_l[j]:
+                elif dist > ra[k] * h or not known[k]:
                     del self._eng[tid]
-            elif not threat_l[j]:
+            elif not threat[k]:
                 del self._eng[tid]
         active = []
-        for j, k in enumerate(cand):
+        for k in cand:
             e = self._eng.get(ids[k])
             if e is not None and e.state is EngagementState.ENGAGED:
-                active.append((t_l[j], k, j, e))
+                active.append((t[k], k, e))
         if not active:
-            return np.zeros(3), False, f_at
+            return zero, False, f_at
         active.sort(key=lambda x: (x[0], x[1]))
-        js = np.array([a[2] for a in active])
-        ks = c[js]
-        rc = obs.collision_radius_m[ks]
-        dj = dist0[js]
-        level_off = any(a[3].manoeuvre is Manoeuvre.LEVEL_OFF for a in active)
-        inside = dj <= rc
-        if inside.any():
-            esc = d0[js[inside]] / np.maximum(dj[inside], 1e-12)[:, None]
-            return esc.sum(axis=0), level_off, np.zeros(3)
-        m = len(active)
-        g = repulsion_gain(dj, rc, obs.safety_radius_m[ks], obs.action_radius_m[ks],
-                           self.config.field.s_max_s_per_m * speed)
-        contrib = swirl(d0[js], np.broadcast_to(K_HAT, (m, 3)), np.array([a[3].turn_sign for a in active]))
-        vsign = np.array([a[3].vertical_sign for a in active])
-        if vsign.any():
-            contrib = contrib + swirl(d0[js], np.array([a[3].left_axis for a in active]), vsign)
-        contrib = contrib * g[:, None]
-        f_rep = contrib[0].copy()
-        for row in contrib[1:]:  # summed in t_CPA order, fixed, so results are bit-identical
-            f_rep += row
+        level_off = any(a[2].manoeuvre is Manoeuvre.LEVEL_OFF for a in active)
+        inside = [k for _, k, _ in active if geo[k][1] <= rc[k]]
+        if inside:
+            ex = ey = ez = 0.0
+            for k in inside:  # summed in t_CPA order
+                (dx, dy, dz), dist = geo[k]
+                s = max(dist, 1e-12)
+                ex, ey, ez = ex + dx / s, ey + dy / s, ez + dz / s
+            return (ex, ey, ez), level_off, zero
+        s_max = self.config.field.s_max_s_per_m * speed
+        f_rep = None
+        for _, k, e in active:  # summed in t_CPA order, fixed, so results are bit-identical
+            d0, dist = geo[k]
+            c = repulsion_term(d0, dist, rc[k], rs[k], ra[k], s_max, e.turn_sign, e.left_axis_xyz, e.vertical_sign)
+            f_rep = c if f_rep is None else (f_rep[0] + c[0], f_rep[1] + c[1], f_rep[2] + c[2])
         return f_rep, level_off, f_at
 
     def step(self, own: OwnState, obstacles: ObstacleSet) -> Command:
-        plan = self.plan(own, obstacles)
-        return command_from_velocity(plan.desired_velocity_mps, own.velocity_mps,
-                                     self.config.airspeed_mps, self.config.guidance)
+        _check_step_inputs("PotentialFieldAvoider", own, obstacles)
+        vd = self._plan(own, obstacles)[0]
+        return command_from_xyz(vd, tuple(own.velocity_mps.tolist()), self.config.airspeed_mps, self.config.guidance)
 
 
 class StraightToGoalAvoider:
@@ -314,14 +338,17 @@ class StraightToGoalAvoider:
 
     def step(self, own: OwnState, obstacles: ObstacleSet) -> Command:
         _check_step_inputs("StraightToGoalAvoider", own, obstacles)
-        p, v = own.position_m, own.velocity_mps
-        speed = math.sqrt(float(v @ v))
+        p = own.position_m
+        pt, vt = tuple(p.tolist()), tuple(own.velocity_mps.tolist())
+        vx, vy, vz = vt
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         if self.tracker is None:
             self.tracker = WaypointTracker(self.path, p)
         self.tracker.update(p)
-        p_close, p_next = self.tracker.targets(p)
-        f = attraction(p, p_close, p_next, self.config.field.alpha_pf,
-                       max(speed, 1.0) * self.config.field.path_capture_time_s)
-        nf = math.sqrt(float(f @ f))
-        vd = f / nf * self.config.airspeed_mps if nf > 0.0 else v
-        return velocity_to_command(vd, v, self.config.airspeed_mps, self.config.guidance)
+        p_close, p_next = self.tracker.targets_xyz(*pt)
+        fx, fy, fz = attraction_xyz(pt, p_close, p_next, self.config.field.alpha_pf,
+                                    max(speed, 1.0) * self.config.field.path_capture_time_s)
+        nf = math.sqrt(fx * fx + fy * fy + fz * fz)
+        a = self.config.airspeed_mps
+        vd = (fx / nf * a, fy / nf * a, fz / nf * a) if nf > 0.0 else vt
+        return command_from_xyz(vd, vt, a, self.config.guidance)

@@ -24,6 +24,8 @@ in mm/s and in km/s; |dv| == 0 exactly is always "parallel".
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from planners._checks import finite_rows
@@ -75,3 +77,35 @@ def cpa_unchecked(p_own: np.ndarray, v_own: np.ndarray, p_obs: np.ndarray, v_obs
     rel = dp + dv * t[..., None]
     d = np.sqrt(np.einsum("...i,...i->...", rel, rel))
     return t, d
+
+
+_EPS2 = PARALLEL_REL_EPS * PARALLEL_REL_EPS
+
+
+def cpa_rows(p_own: tuple, v_own: tuple, v_own2: float, p_obs: list, v_obs: list) -> tuple[list, list]:
+    """:func:`cpa_unchecked` on plain floats for one own ship and N obstacles (the planners' hot path).
+
+    Args:
+        p_own, v_own: own (x, y, z) position [m] and velocity [m/s], finite.
+        v_own2: |v_own|^2 [m^2/s^2].
+        p_obs, v_obs: N rows (x, y, z) of obstacle positions [m] and velocities [m/s], finite.
+
+    Returns:
+        (t_cpa_s, d_cpa_m) as lists of N floats (eqs 6.1-6.2, parallel rule of the module doc).
+    """
+    px, py, pz = p_own
+    vx, vy, vz = v_own
+    ts, ds = [], []
+    for (bx, by, bz), (wx, wy, wz) in zip(p_obs, v_obs):
+        dpx, dpy, dpz = px - bx, py - by, pz - bz
+        dvx, dvy, dvz = vx - wx, vy - wy, vz - wz
+        dv2 = dvx * dvx + dvy * dvy + dvz * dvz
+        w2 = wx * wx + wy * wy + wz * wz
+        if dv2 > _EPS2 * (v_own2 if v_own2 > w2 else w2) and dv2 > 0.0:
+            t = -(dpx * dvx + dpy * dvy + dpz * dvz) / dv2
+        else:
+            t = 0.0
+        rx, ry, rz = dpx + dvx * t, dpy + dvy * t, dpz + dvz * t
+        ts.append(t)
+        ds.append(math.sqrt(rx * rx + ry * ry + rz * rz))
+    return ts, ds

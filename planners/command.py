@@ -52,3 +52,11 @@ class Command:
                 raise ValueError(f"Command.{name} = {value!r}: must be finite")
         if self.airspeed_mps <= 0.0:
             raise ValueError(f"Command.airspeed_mps = {self.airspeed_mps!r}: must be > 0 m/s")
+
+    @classmethod
+    def _trusted(cls, airspeed_mps: float, turn_rate_radps: float, climb_rate_mps: float) -> "Command":
+        """A turn-rate / climb-rate Command from finite floats, airspeed > 0 (no checks)."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(airspeed_mps=airspeed_mps, course_rad=None, turn_rate_radps=turn_rate_radps,
+                            altitude_m=None, climb_rate_mps=climb_rate_mps)
+        return obj

@@ -44,10 +44,11 @@ class GuidanceConfig:
         finite_number("GuidanceConfig", "max_climb_rate_mps", self.max_climb_rate_mps, minimum=0.0, strict=True)
         finite_number("GuidanceConfig", "max_descent_rate_mps", self.max_descent_rate_mps, minimum=0.0, strict=True)
         finite_number("GuidanceConfig", "min_speed_mps", self.min_speed_mps, minimum=0.0, strict=True)
+        object.__setattr__(self, "_g_tan_phi", G_MPS2 * math.tan(math.radians(self.bank_limit_deg)))
 
     def max_turn_rate_radps(self, speed_mps: float) -> float:
         """g tan(phi_max) / V [rad/s] at the given speed (floored at min_speed_mps)."""
-        return G_MPS2 * math.tan(math.radians(self.bank_limit_deg)) / max(speed_mps, self.min_speed_mps)
+        return self._g_tan_phi / max(speed_mps, self.min_speed_mps)
 
 
 def wrap_pi(a: float) -> float:
@@ -74,13 +75,23 @@ def velocity_to_command(v_desired_mps, v_current_mps, airspeed_mps: float,
 
 
 def command_from_velocity(vd: np.ndarray, vc: np.ndarray, airspeed_mps: float, config: GuidanceConfig) -> Command:
-    """:func:`velocity_to_command` on inputs already checked (the planners' hot path)."""
-    speed = math.sqrt(float(vc @ vc))
-    if vd[0] == 0.0 and vd[1] == 0.0:
+    """:func:`velocity_to_command` on inputs already checked."""
+    return command_from_xyz(tuple(vd.tolist()), tuple(vc.tolist()), airspeed_mps, config)
+
+
+def command_from_xyz(vd: tuple, vc: tuple, airspeed_mps: float, config: GuidanceConfig) -> Command:
+    """:func:`velocity_to_command` on checked (x, y, z) tuples of floats (the planners' hot path).
+
+    The inputs are finite and ``airspeed_mps`` > 0, so the Command is built without re-checking.
+    """
+    dx, dy, dz = vd
+    cx, cy, cz = vc
+    speed = math.sqrt(cx * cx + cy * cy + cz * cz)
+    if dx == 0.0 and dy == 0.0:
         omega = 0.0
     else:
-        err = wrap_pi(math.atan2(vd[0], vd[1]) - math.atan2(vc[0], vc[1]))
-        bound = config.max_turn_rate_radps(speed)
+        err = wrap_pi(math.atan2(dx, dy) - math.atan2(cx, cy))
+        bound = config._g_tan_phi / max(speed, config.min_speed_mps)  # max_turn_rate_radps
         omega = min(bound, max(-bound, config.course_gain_per_s * err))
-    climb = min(config.max_climb_rate_mps, max(-config.max_descent_rate_mps, float(vd[2])))
-    return Command(airspeed_mps=float(airspeed_mps), turn_rate_radps=omega, climb_rate_mps=climb)
+    climb = min(config.max_climb_rate_mps, max(-config.max_descent_rate_mps, float(dz)))
+    return Command._trusted(float(airspeed_mps), omega, climb)

@@ -25,12 +25,14 @@ class ObstacleKind(enum.Enum):
     COOPERATIVE = "cooperative"  # broadcasts its own state (ADS-B); avoided like a moving one
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class ObstacleState:
     """One obstacle: world position [m], velocity [m/s], safety zones, kind and track id.
 
     ``zones.collision_radius_m`` is R_c of thesis 6.3.1: the obstacle's
     bounding radius plus the own aircraft's size (see planners.zones).
+    Every field is checked on construction (a hand-written ``__init__``:
+    the planning hook builds one per track and tick).
     """
 
     track_id: int
@@ -39,17 +41,22 @@ class ObstacleState:
     zones: SafetyZones
     kind: ObstacleKind = ObstacleKind.MOVING
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "position_m", finite_vector("ObstacleState", "position_m", self.position_m))
-        object.__setattr__(self, "velocity_mps", finite_vector("ObstacleState", "velocity_mps", self.velocity_mps))
-        if not isinstance(self.zones, SafetyZones):
-            raise ValueError(f"ObstacleState.zones = {self.zones!r}: must be a SafetyZones")
-        if not isinstance(self.kind, ObstacleKind):
-            raise ValueError(f"ObstacleState.kind = {self.kind!r}: must be an ObstacleKind")
-        if self.kind is ObstacleKind.STATIC and np.any(self.velocity_mps != 0.0):
-            raise ValueError(f"ObstacleState.velocity_mps = {self.velocity_mps!r}: must be zero for a STATIC obstacle")
-        if isinstance(self.track_id, bool) or not isinstance(self.track_id, (int, np.integer)):
-            raise ValueError(f"ObstacleState.track_id = {self.track_id!r}: must be an int")
+    def __init__(self, track_id: int, position_m, velocity_mps, zones: SafetyZones,
+                 kind: ObstacleKind = ObstacleKind.MOVING) -> None:
+        d = self.__dict__
+        d["track_id"] = track_id
+        d["position_m"] = finite_vector("ObstacleState", "position_m", position_m)
+        d["velocity_mps"] = v = finite_vector("ObstacleState", "velocity_mps", velocity_mps)
+        d["zones"] = zones
+        d["kind"] = kind
+        if not isinstance(zones, SafetyZones):
+            raise ValueError(f"ObstacleState.zones = {zones!r}: must be a SafetyZones")
+        if not isinstance(kind, ObstacleKind):
+            raise ValueError(f"ObstacleState.kind = {kind!r}: must be an ObstacleKind")
+        if kind is ObstacleKind.STATIC and np.any(v != 0.0):
+            raise ValueError(f"ObstacleState.velocity_mps = {v!r}: must be zero for a STATIC obstacle")
+        if type(track_id) is not int and (isinstance(track_id, bool) or not isinstance(track_id, (int, np.integer))):
+            raise ValueError(f"ObstacleState.track_id = {track_id!r}: must be an int")
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,29 +120,113 @@ class ObstacleSet:
         object.__setattr__(self, "static", static)
 
     def __len__(self) -> int:
-        return int(self.track_id.shape[0])
+        d = self.__dict__
+        ids = d.get("track_id")
+        return int(ids.shape[0]) if ids is not None else len(d["_lists"][0])
+
+    def __getstate__(self) -> dict:
+        # a pickle or copy holds the arrays (made now if need be), not the lists
+        d = {name: getattr(self, name) for name in _LAZY}
+        d["static"] = self.static
+        return d
+
+    def __getattr__(self, name: str):
+        # only reached for a field missing from the instance: the arrays of a set built by
+        # from_states, made on first access from its lists
+        d = self.__dict__
+        if name in _LAZY and "_lists" in d and "track_id" not in d:
+            ids, P, W, rc, rs, ra, rd, _ = d["_lists"]
+            n = len(ids)
+            flat = []
+            for row in P:
+                flat += row
+            for row in W:
+                flat += row
+            a = _read_only(np.array(flat + rc + rs + ra + rd))  # one buffer; the fields are views of it
+            d.update(track_id=_read_only(np.array(ids, dtype=np.int64)), position_m=a[:3 * n].reshape(n, 3),
+                     velocity_mps=a[3 * n:6 * n].reshape(n, 3), collision_radius_m=a[6 * n:7 * n],
+                     safety_radius_m=a[7 * n:8 * n], action_radius_m=a[8 * n:9 * n], detection_radius_m=a[9 * n:])
+            return d[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @classmethod
+    def _trusted(cls, track_id, position_m, velocity_mps, collision_radius_m, safety_radius_m,
+                 action_radius_m, detection_radius_m, static) -> "ObstacleSet":
+        """An ObstacleSet from arrays already of the right dtype, shape and values (no checks)."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(track_id=track_id, position_m=position_m, velocity_mps=velocity_mps,
+                            collision_radius_m=collision_radius_m, safety_radius_m=safety_radius_m,
+                            action_radius_m=action_radius_m, detection_radius_m=detection_radius_m,
+                            static=static)
+        return obj
 
     @classmethod
     def empty(cls) -> "ObstacleSet":
-        z = np.zeros(0)
-        return cls(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)), z, z, z, z)
+        return cls._trusted(_EMPTY_IDS, _EMPTY_ROWS, _EMPTY_ROWS, _EMPTY, _EMPTY, _EMPTY, _EMPTY, _EMPTY_BOOL)
 
     @classmethod
     def from_states(cls, states) -> "ObstacleSet":
-        """Stack a sequence of :class:`ObstacleState` into arrays."""
+        """Stack a sequence of :class:`ObstacleState` into arrays.
+
+        Each state was checked when it was built, so only the uniqueness of
+        the track ids is checked here.
+        """
         states = list(states)
         if not states:
             return cls.empty()
         for i, s in enumerate(states):
             if not isinstance(s, ObstacleState):
                 raise ValueError(f"ObstacleSet.states[{i}] = {s!r}: must be an ObstacleState")
-        return cls(
-            track_id=np.array([s.track_id for s in states], dtype=np.int64),
-            position_m=np.array([s.position_m for s in states]),
-            velocity_mps=np.array([s.velocity_mps for s in states]),
-            collision_radius_m=np.array([s.zones.collision_radius_m for s in states]),
-            safety_radius_m=np.array([s.zones.safety_radius_m for s in states]),
-            action_radius_m=np.array([s.zones.action_radius_m for s in states]),
-            detection_radius_m=np.array([s.zones.detection_radius_m for s in states]),
-            static=np.array([s.kind is ObstacleKind.STATIC for s in states]),
-        )
+        ids = [s.track_id for s in states]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"ObstacleSet.track_id = {ids!r}: must be unique")
+        P = [s.position_m.tolist() for s in states]
+        W = [s.velocity_mps.tolist() for s in states]
+        zs = [s.zones for s in states]
+        kinds = [s.kind is ObstacleKind.STATIC for s in states]
+        any_static = True in kinds
+        obj = object.__new__(cls)
+        # the arrays are made on first access (__getattr__) from these lists; they are read-only,
+        # so the lists cannot go stale
+        obj.__dict__.update(static=_read_only(np.array(kinds)) if any_static else _no_static(len(ids)), _lists=(
+            [int(i) for i in ids], P, W, [z.collision_radius_m for z in zs], [z.safety_radius_m for z in zs],
+            [z.action_radius_m for z in zs], [z.detection_radius_m for z in zs], any_static))
+        return obj
+
+    def lists(self) -> tuple:
+        """The fields as plain Python lists (the planners' hot path reads these).
+
+        Returns (track_id, position_m rows, velocity_mps rows, collision, safety,
+        action, detection radii, any static); kept when built by :meth:`from_states`
+        (whose arrays are then made only when first read).
+        """
+        cached = self.__dict__.get("_lists")
+        if cached is not None:
+            return cached
+        return (self.track_id.tolist(), self.position_m.tolist(), self.velocity_mps.tolist(),
+                self.collision_radius_m.tolist(), self.safety_radius_m.tolist(), self.action_radius_m.tolist(),
+                self.detection_radius_m.tolist(), True in self.static.tolist())
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+_EMPTY_IDS = _read_only(np.zeros(0, dtype=np.int64))
+_EMPTY_ROWS = _read_only(np.zeros((0, 3)))
+_EMPTY = _read_only(np.zeros(0))
+_EMPTY_BOOL = _read_only(np.zeros(0, dtype=bool))
+_LAZY = frozenset(("track_id", "position_m", "velocity_mps", "collision_radius_m", "safety_radius_m",
+                   "action_radius_m", "detection_radius_m"))
+_NO_STATIC: dict[int, np.ndarray] = {}
+
+
+def _no_static(n: int) -> np.ndarray:
+    """A read-only all-False (n,) bool array, shared between sets of the same size."""
+    a = _NO_STATIC.get(n)
+    if a is None:
+        a = _read_only(np.zeros(n, dtype=bool))
+        if n <= 64:
+            _NO_STATIC[n] = a
+    return a

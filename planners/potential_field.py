@@ -77,16 +77,33 @@ class FieldConfig:
 def attraction(p: np.ndarray, p_close: np.ndarray, p_next: np.ndarray, alpha_pf: float,
                capture_distance_m: float) -> np.ndarray:
     """f_at of eq. 6.3 with the saturated cross-track term (module docstring)."""
-    to_path = p_close - p
-    n1 = math.sqrt(float(to_path @ to_path))
-    term1 = to_path / max(n1, capture_distance_m) if n1 > 0.0 else np.zeros(3)
-    along = p_next - p_close
-    n2 = math.sqrt(float(along @ along))
+    return np.array(attraction_xyz(tuple(np.asarray(p, dtype=float).tolist()),
+                                   tuple(np.asarray(p_close, dtype=float).tolist()),
+                                   tuple(np.asarray(p_next, dtype=float).tolist()), alpha_pf, capture_distance_m))
+
+
+def attraction_xyz(p: tuple, p_close: tuple, p_next: tuple, alpha_pf: float,
+                   capture_distance_m: float) -> tuple[float, float, float]:
+    """:func:`attraction` on (x, y, z) tuples of floats (the planners' hot path)."""
+    px, py, pz = p
+    cx, cy, cz = p_close
+    nx, ny, nz = p_next
+    tx, ty, tz = cx - px, cy - py, cz - pz
+    n1 = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if n1 > 0.0:
+        s1 = max(n1, capture_distance_m)
+        tx, ty, tz = tx / s1, ty / s1, tz / s1
+    ux, uy, uz = nx - cx, ny - cy, nz - cz
+    n2 = math.sqrt(ux * ux + uy * uy + uz * uz)
     if n2 == 0.0:
-        along = p_next - p
-        n2 = math.sqrt(float(along @ along))
-    term2 = along / n2 if n2 > 0.0 else np.zeros(3)
-    return alpha_pf * term1 + (1.0 - alpha_pf) * term2
+        ux, uy, uz = nx - px, ny - py, nz - pz
+        n2 = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if n2 > 0.0:
+        ux, uy, uz = ux / n2, uy / n2, uz / n2
+    else:
+        ux = uy = uz = 0.0
+    a, b = alpha_pf, 1.0 - alpha_pf
+    return (a * tx + b * ux, a * ty + b * uy, a * tz + b * uz)
 
 
 def swirl(d0: np.ndarray, axes: np.ndarray, signs: np.ndarray) -> np.ndarray:
@@ -113,3 +130,39 @@ def obstacle_angle(m: np.ndarray, d0: np.ndarray) -> np.ndarray:
         return np.zeros(d0.shape[0])
     c = -(d0 @ m) / (nm * np.where(nd > 0.0, nd, 1.0))
     return np.where(nd > 0.0, np.arccos(np.clip(c, -1.0, 1.0)), 0.0)
+
+
+def repulsion_term(d0: tuple, dist_m: float, rc: float, rs: float, ra: float, s_max: float,
+                   turn_sign: float, left_axis: tuple, vertical_sign: float) -> tuple[float, float, float]:
+    """One obstacle's f_rep of eq. 6.6 outside R_c on floats: gain x (horizontal + vertical swirl).
+
+    The same arithmetic as :func:`repulsion_gain` and :func:`swirl` (axis k,
+    then ``left_axis`` when ``vertical_sign`` is non-zero) for one row.
+    """
+    dx, dy, dz = d0
+    inv = 1.0 / (dist_m if dist_m > 0.0 else 1.0)
+    s = turn_sign * inv
+    cx, cy, cz = (0.0 * dz - 1.0 * dy) * s, (1.0 * dx - 0.0 * dz) * s, (0.0 * dy - 0.0 * dx) * s
+    if vertical_sign != 0.0:
+        ax, ay, az = left_axis
+        s = vertical_sign * inv
+        cx += (ay * dz - az * dy) * s
+        cy += (az * dx - ax * dz) * s
+        cz += (ax * dy - ay * dx) * s
+    if dist_m <= rs:
+        g = s_max
+    else:
+        g = min(max(s_max * (ra - dist_m) / (ra - rs), 0.0), s_max)
+    return (cx * g, cy * g, cz * g)
+
+
+def obstacle_angle_xyz(m: tuple, d0: tuple) -> float:
+    """:func:`obstacle_angle` for one obstacle on floats [rad]."""
+    mx, my, mz = m
+    dx, dy, dz = d0
+    nm = math.sqrt(mx * mx + my * my + mz * mz)
+    nd = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if nm == 0.0 or not nd > 0.0:
+        return 0.0
+    c = -(dx * mx + dy * my + dz * mz) / (nm * nd)
+    return math.acos(min(1.0, max(-1.0, c)))

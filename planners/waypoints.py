@@ -16,6 +16,7 @@ altitude error.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,6 +80,7 @@ class WaypointTracker:
             raise ValueError(f"WaypointTracker.path = {path!r}: must be a GlobalPath")
         self.path = path
         self._start0 = finite_vector("WaypointTracker", "start_m", start_m)
+        self._wp = path.waypoints_m.tolist()
         self.reset()
 
     def reset(self) -> None:
@@ -87,6 +89,7 @@ class WaypointTracker:
         self.reached: list[int] = []
         self.skipped: list[int] = []
         self._last_dir = self._unit(self.path.waypoints_m[0] - self._start0)
+        self._leg_start = self.leg_start_m.tolist()
 
     @staticmethod
     def _unit(v: np.ndarray) -> np.ndarray:
@@ -110,17 +113,26 @@ class WaypointTracker:
             static_centres_m, static_safety_radii_m: (K, 3) and (K,) static obstacles;
                 a waypoint closer than R_s to one of them is unreachable.
         """
-        while not self.done:
-            wp = self.path.waypoints_m[self.index]
-            if float(np.linalg.norm(p_m - wp)) <= self.path.acceptance_radius_m:
+        self.update_xyz(*np.asarray(p_m, dtype=float).tolist(), static_centres_m, static_safety_radii_m)
+
+    def update_xyz(self, px: float, py: float, pz: float, static_centres_m: np.ndarray | None = None,
+                   static_safety_radii_m: np.ndarray | None = None) -> None:
+        """:meth:`update` with the own position [m] as floats."""
+        acc = self.path.acceptance_radius_m
+        n = len(self._wp)
+        while self.index < n:
+            wx, wy, wz = self._wp[self.index]
+            dx, dy, dz = px - wx, py - wy, pz - wz
+            if math.sqrt(dx * dx + dy * dy + dz * dz) <= acc:
                 self.reached.append(self.index)
+                wp = self.path.waypoints_m[self.index]
                 self._advance(wp, wp)
                 continue
             if static_centres_m is not None and len(static_centres_m):
-                gap = np.linalg.norm(static_centres_m - wp, axis=1)
+                gap = np.linalg.norm(static_centres_m - self.path.waypoints_m[self.index], axis=1)
                 if (gap < static_safety_radii_m).any():
                     self.skipped.append(self.index)
-                    self._advance(wp, p_m)
+                    self._advance(self.path.waypoints_m[self.index], (px, py, pz))
                     continue
             break
 
@@ -128,14 +140,26 @@ class WaypointTracker:
         self._last_dir = self._unit(wp - self.leg_start_m)
         self.index += 1
         self.leg_start_m = np.array(new_start, dtype=float)
+        self._leg_start = self.leg_start_m.tolist()
 
     def targets(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(P_close, P_next) of eq. 6.3 for the own position: closest point of the current leg and its end.
 
         After the last waypoint the leg is extended straight ahead.
         """
-        if self.done:
-            far = p_m + self._last_dir * 1e3
-            return p_m.copy(), far
-        wp = self.path.waypoints_m[self.index]
-        return closest_on_segment(p_m, self.leg_start_m, wp), wp
+        c, nxt = self.targets_xyz(*np.asarray(p_m, dtype=float).tolist())
+        return np.array(c), np.array(nxt)
+
+    def targets_xyz(self, px: float, py: float, pz: float) -> tuple[tuple, tuple]:
+        """:meth:`targets` on plain floats: ((x, y, z) of P_close, (x, y, z) of P_next) [m]."""
+        if self.index >= len(self._wp):
+            lx, ly, lz = self._last_dir.tolist()
+            return (px, py, pz), (px + lx * 1e3, py + ly * 1e3, pz + lz * 1e3)
+        wx, wy, wz = wp = self._wp[self.index]
+        ax, ay, az = self._leg_start
+        bx, by, bz = wx - ax, wy - ay, wz - az
+        ab2 = bx * bx + by * by + bz * bz
+        if ab2 == 0.0:
+            return (ax, ay, az), tuple(wp)
+        s = min(1.0, max(0.0, ((px - ax) * bx + (py - ay) * by + (pz - az) * bz) / ab2))
+        return (ax + bx * s, ay + by * s, az + bz * s), tuple(wp)

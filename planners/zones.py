@@ -64,6 +64,13 @@ class SafetyZones:
         for name, v in (("collision_radius_m", rc), ("safety_radius_m", rs), ("action_radius_m", ra), ("detection_radius_m", rd)):
             object.__setattr__(self, name, v)
 
+    @classmethod
+    def _trusted(cls, rc: float, rs: float, ra: float, rd: float) -> "SafetyZones":
+        """SafetyZones from floats that already satisfy the checks of ``__post_init__``."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(collision_radius_m=rc, safety_radius_m=rs, action_radius_m=ra, detection_radius_m=rd)
+        return obj
+
 
 @dataclass(frozen=True)
 class ZonePolicy:
@@ -97,10 +104,33 @@ class ZonePolicy:
         finite_number("ZonePolicy", "detection_radius_m", self.detection_radius_m, minimum=0.0, strict=True)
 
     def zones(self, bounding_radius_m: float, v_own_mps, v_obs_mps) -> SafetyZones:
-        """SafetyZones for one obstacle of bounding radius [m] at the given velocities [m/s]."""
-        finite_number("ZonePolicy.zones", "bounding_radius_m", bounding_radius_m, minimum=0.0)
-        v_own = np.asarray(v_own_mps, dtype=float)
-        v_obs = np.asarray(v_obs_mps, dtype=float)
+        """SafetyZones for one obstacle of bounding radius [m] at the given velocities [m/s].
+
+        Plain-float arithmetic for 3-vectors; anything else (or a result that
+        fails the SafetyZones checks) goes through the checked functions below.
+        """
+        b = finite_number("ZonePolicy.zones", "bounding_radius_m", bounding_radius_m, minimum=0.0)
+        v_own = v_own_mps if type(v_own_mps) is np.ndarray else np.asarray(v_own_mps, dtype=float)
+        v_obs = v_obs_mps if type(v_obs_mps) is np.ndarray else np.asarray(v_obs_mps, dtype=float)
+        if v_own.shape == (3,) and v_obs.shape == (3,):
+            ax, ay, az = v_own.tolist()
+            bx, by, bz = v_obs.tolist()
+            # finite sum: every component finite (a huge finite one takes the checked path)
+            if math.isfinite(ax + ay + az + bx + by + bz):
+                dx, dy, dz = ax - bx, ay - by, az - bz
+                rc = b + self.own_radius_m
+                rs = rc + max(self.min_margin_m, math.sqrt(dx * dx + dy * dy + dz * dz) * self.reaction_time_s)
+                v = math.sqrt(ax * ax + ay * ay + az * az)
+                if v == 0.0:
+                    ra = rs + max(rs, 1e-3)
+                else:
+                    phi = math.radians(self.bank_limit_deg)
+                    r = v * v / (G_MPS2 * math.tan(phi))
+                    t_turn = (r / v) * math.acos(max(-1.0, 1.0 - rs / r))
+                    ra = rs + self.lead_factor * v * (phi / math.radians(self.roll_rate_limit_degps) + t_turn)
+                if math.isfinite(ra) and ra > rs:  # rc, rs finite too: ra sums them
+                    return SafetyZones._trusted(rc, rs, ra, float(self.detection_radius_m))
+        v_own, v_obs = np.asarray(v_own, dtype=float), np.asarray(v_obs, dtype=float)
         if not (np.isfinite(v_own).all() and np.isfinite(v_obs).all()):
             raise ValueError(f"ZonePolicy.zones: v_own_mps = {v_own_mps!r}, v_obs_mps = {v_obs_mps!r}: must be finite")
         rc = collision_radius(bounding_radius_m, self.own_radius_m)
