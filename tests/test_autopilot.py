@@ -105,3 +105,17 @@ def test_attitude_conventions():
     assert R[6] == pytest.approx(math.sin(0.3))
     assert course_from_velocity(1.0, 0.0) == pytest.approx(math.pi / 2)  # flying east: course 90 deg
     assert wrap_pi(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+
+
+def test_constants_follow_a_replaced_config_or_period():
+    """update() works on constants prepared from (airframe, config, dt): replacing one re-prepares them."""
+    cmd = Command(airspeed_mps=13.0, course_rad=math.radians(60.0), altitude_m=110.0)
+    cfg2 = AutopilotConfig.from_degrees(30.0, 20.0, pitch_gain_per_s=3.0)
+    a, b = Autopilot(AF, AutopilotConfig(), 0.02), Autopilot(AF, cfg2, 0.01)
+    a.config, a.dt_s = cfg2, 0.01
+    for k in range(50):
+        s = _state(course=0.01 * k, roll=0.002 * k, beta=0.001)
+        a.update(s, cmd)
+        b.update(s, cmd)
+        assert (a.elevator, a.aileron, a.rudder, a.throttle, a.bank_cmd) == \
+            (b.elevator, b.aileron, b.rudder, b.throttle, b.bank_cmd)

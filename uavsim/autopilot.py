@@ -157,14 +157,7 @@ class Autopilot:
         self.airframe = airframe
         self.config = config
         self.dt_s = float(dt_s)
-        self._eff = effective_longitudinal(airframe)
-        k = airframe.coefficients
-        ry = airframe.aero_ref_flu_m[0] / airframe.b_m
-        self._cn_beta = k["C_n_beta"] + ry * k["C_Y_beta"]       # about the CG
-        self._cn_dr = k["C_n_delta_r"] + ry * k["C_Y_delta_r"]
-        self._cn_da = k["C_n_delta_a"] + ry * k["C_Y_delta_a"]
-        self._x_ref = airframe.aero_ref_flu_m[0]
-        self._alpha_max = config.alpha_max_fraction * airframe.stall_alpha_rad()
+        self._prepare()
         self.sideslip_cmd = 0.0
         self.command: Command | None = None
         # outputs (source sign conventions) and logged set-points
@@ -193,19 +186,53 @@ class Autopilot:
         self.bank_cmd = bank_rad
         self.bank_demand = bank_rad
 
+    def _prepare(self) -> None:
+        """Constants of ``update`` from the airframe, the config and dt (each exactly as ``update`` forms it)."""
+        af, cfg, dt = self.airframe, self.config, self.dt_s
+        self._eff = e = effective_longitudinal(af)
+        k = af.coefficients
+        ry = af.aero_ref_flu_m[0] / af.b_m
+        self._cn_beta = k["C_n_beta"] + ry * k["C_Y_beta"]       # about the CG
+        self._cn_dr = k["C_n_delta_r"] + ry * k["C_Y_delta_r"]
+        self._cn_da = k["C_n_delta_a"] + ry * k["C_Y_delta_a"]
+        self._x_ref = af.aero_ref_flu_m[0]
+        self._alpha_max = cfg.alpha_max_fraction * af.stall_alpha_rad()
+        cyb, cydr = k["C_Y_beta"], k["C_Y_delta_r"]
+        self._key = (af, cfg, dt)
+        self._k = (
+            0.5 * af.rho_kgpm3, af.S_m2, 0.5 * af.b_m, 0.5 * af.c_m, cfg.bank_limit_rad, cfg.course_gain_per_s,
+            cfg.roll_rate_limit_radps, cfg.roll_rate_limit_radps * dt, 0.95 * cfg.roll_rate_limit_radps,
+            cfg.roll_gain_per_s, cfg.roll_rate_feedback, k["C_ell_p"], k["C_ell_beta"], k["C_ell_r"],
+            k["C_ell_delta_r"], k["C_ell_delta_a"], af.aileron_max_rad, cfg.roll_integral_per_s2,
+            k["C_Y_p"], k["C_Y_r"], k["C_Y_delta_a"], k["C_n_p"], k["C_n_r"], self._cn_da,
+            cyb, cydr, self._cn_beta, self._cn_dr, cyb * self._cn_dr - cydr * self._cn_beta, self._x_ref,
+            cfg.sideslip_limit_rad, cfg.sideslip_gain, af.rudder_max_rad, cfg.sideslip_integral_per_s,
+            cfg.altitude_gain_per_s, cfg.climb_rate_limit_mps, af.weight_n, e.CL0, e.CLq, e.Cm0, e.Cmq,
+            e.CLa * e.Cmde - e.CLde * e.Cma, e.CLa, e.Cmde, e.CLde, cfg.climb_gain, cfg.pitch_limit_rad,
+            self._alpha_max, cfg.pitch_gain_per_s, af.Jy_kgm2 * cfg.pitch_rate_gain_per_s, af.c_m, e.Cma,
+            af.elevator_max_rad, cfg.climb_integral_per_s, k["C_D_p"], math.pi * af.oswald_e * af.aspect_ratio,
+            k["C_D_delta_e"], af.mass_kg, cfg.airspeed_gain_per_s, cfg.airspeed_integral_per_s2, 0.3 * GRAVITY_MPS2,
+        )
+
     def update(self, s: AircraftState, command: Command) -> None:
         """Run every loop once on state ``s`` for ``command``; sets the surface and throttle outputs."""
-        af, cfg, dt, e = self.airframe, self.config, self.dt_s, self._eff
-        k = af.coefficients
+        key = self._key
+        if key[0] is not self.airframe or key[1] is not self.config or key[2] != self.dt_s:
+            self._prepare()
+        (half_rho, S, half_b, half_c, lim_bank, k_chi, rrl, step, rl, k_phi, k_pfb, Clp, Clb, Clr, Cldr, Clda,
+         da_max, ki_roll, CYp, CYr, CYda, Cnp, Cnr, Cnda, cyb, cydr, cnb, cndr, det_lat, x_ref, bl, k_beta,
+         dr_max, ki_beta, k_h, cl, weight, CL0, CLq, Cm0, Cmq, det_lon, CLa, Cmde, CLde, k_gamma, pl,
+         alpha_max, k_theta, jy_kq, c_m, Cma, de_max, ki_climb, CDp, pi_e_ar, CDde, mass, k_v, ki_v,
+         lim_i) = self._k
+        dt = self.dt_s
         g = GRAVITY_MPS2
         V = max(s.airspeed_mps, 1.0)
         Vg = max(s.ground_speed_mps, 1.0)
         phi, theta = s.roll_rad, s.pitch_rad
         p, q, r = s.p_radps, s.q_radps, s.r_radps
         sphi, cphi = math.sin(phi), math.cos(phi)
-        qS = 0.5 * af.rho_kgpm3 * V * V * af.S_m2
-        hb, hc = 0.5 * af.b_m / V, 0.5 * af.c_m / V
-        lim_bank = cfg.bank_limit_rad
+        qS = half_rho * V * V * S
+        hb, hc = half_b / V, half_c / V
 
         # ---- course -> bank demand -> rate-limited bank command
         if command.course_rad is not None:
@@ -213,8 +240,8 @@ class Autopilot:
             err = wrap_pi(command.course_rad - s.course_rad)
             # linear near the course, and no faster than a turn that can still be rolled
             # out at the roll-rate limit: chi_dot <= sqrt(2 |err| chi_ddot_max)
-            lin = cfg.course_gain_per_s * abs(err)
-            cap = math.sqrt(2.0 * abs(err) * 0.5 * g * cfg.roll_rate_limit_radps / Vg)
+            lin = k_chi * abs(err)
+            cap = math.sqrt(2.0 * abs(err) * 0.5 * g * rrl / Vg)
             chi_dot = math.copysign(lin if lin < cap else cap, err)
         else:
             self.course_cmd = math.nan
@@ -222,7 +249,6 @@ class Autopilot:
         demand = math.atan(chi_dot * Vg / g)
         demand = lim_bank if demand > lim_bank else (-lim_bank if demand < -lim_bank else demand)
         self.bank_demand = demand
-        step = cfg.roll_rate_limit_radps * dt
         delta = demand - self.bank_cmd
         delta = step if delta > step else (-step if delta < -step else delta)
         self.bank_cmd += delta
@@ -230,19 +256,17 @@ class Autopilot:
 
         # ---- roll: Euler-rate demand -> body p -> ailerons (damping inversion)
         e_phi = self.bank_cmd - phi
-        rl = 0.95 * cfg.roll_rate_limit_radps    # 5 % kept for the lag of the roll response
-        phi_dot = bank_rate_ff + cfg.roll_gain_per_s * e_phi + self._i_roll
+        # rl: 5 % of the roll-rate limit kept for the lag of the roll response
+        phi_dot = bank_rate_ff + k_phi * e_phi + self._i_roll
         phi_dot = rl if phi_dot > rl else (-rl if phi_dot < -rl else phi_dot)
         tth = math.tan(theta)
         kin = (q * sphi + r * cphi) * tth          # phi_dot = p + (q sin phi + r cos phi) tan theta
         # proportional correction on the measured Euler roll rate (the damping inversion alone
         # lags while the yaw rate builds up at turn entry)
-        p_cmd = phi_dot - kin + cfg.roll_rate_feedback * (phi_dot - (p + kin))
-        da = -(k["C_ell_p"] * hb * p_cmd + k["C_ell_beta"] * s.beta_rad + k["C_ell_r"] * hb * r
-               + k["C_ell_delta_r"] * self.rudder) / k["C_ell_delta_a"]
-        da_max = af.aileron_max_rad
+        p_cmd = phi_dot - kin + k_pfb * (phi_dot - (p + kin))
+        da = -(Clp * hb * p_cmd + Clb * s.beta_rad + Clr * hb * r + Cldr * self.rudder) / Clda
         if -da_max < da < da_max and delta == 0.0:   # integrate only off the bank ramps
-            self._i_roll += cfg.roll_integral_per_s2 * e_phi * dt
+            self._i_roll += ki_roll * e_phi * dt
         da = da_max if da > da_max else (-da_max if da < -da_max else da)
 
         # ---- sideslip: coordinated turn = zero aerodynamic side force (ball centred).
@@ -253,30 +277,25 @@ class Autopilot:
         # beta - beta_t does the rest.
         w_turn = g * math.tan(phi) / V
         r_turn = w_turn * cphi * math.cos(theta)
-        c1 = k["C_Y_p"] * hb * p + k["C_Y_r"] * hb * r_turn + k["C_Y_delta_a"] * da
-        c2 = k["C_n_p"] * hb * p + k["C_n_r"] * hb * r_turn + self._cn_da * da
-        cyb, cydr, cnb, cndr = k["C_Y_beta"], k["C_Y_delta_r"], self._cn_beta, self._cn_dr
-        det = cyb * cndr - cydr * cnb
-        beta_t = (-c1 * cndr + cydr * c2) / det - self._x_ref * r_turn / V
-        bl = cfg.sideslip_limit_rad
+        c1 = CYp * hb * p + CYr * hb * r_turn + CYda * da
+        c2 = Cnp * hb * p + Cnr * hb * r_turn + Cnda * da
+        beta_t = (-c1 * cndr + cydr * c2) / det_lat - x_ref * r_turn / V
         beta_t = bl if beta_t > bl else (-bl if beta_t < -bl else beta_t)
-        dr_t = (-cyb * c2 + cnb * c1) / det
+        dr_t = (-cyb * c2 + cnb * c1) / det_lat
         self.sideslip_cmd = beta_t
         e_beta = s.beta_rad - beta_t
-        dr = dr_t + (cfg.sideslip_gain * e_beta + self._i_beta) / cndr
-        dr_max = af.rudder_max_rad
+        dr = dr_t + (k_beta * e_beta + self._i_beta) / cndr
         if -dr_max < dr < dr_max:
-            self._i_beta += cfg.sideslip_integral_per_s * e_beta * dt
+            self._i_beta += ki_beta * e_beta * dt
         dr = dr_max if dr > dr_max else (-dr_max if dr < -dr_max else dr)
 
         # ---- altitude -> climb rate -> pitch demand (with turn compensation)
         if command.altitude_m is not None:
             self.altitude_cmd = command.altitude_m
-            hdot_c = cfg.altitude_gain_per_s * (command.altitude_m - s.z_m)
+            hdot_c = k_h * (command.altitude_m - s.z_m)
         else:
             self.altitude_cmd = math.nan
             hdot_c = command.climb_rate_mps
-        cl = cfg.climb_rate_limit_mps
         hdot_c = cl if hdot_c > cl else (-cl if hdot_c < -cl else hdot_c)
         # speed protection: more than 1 m/s slower than commanded -> trade height for speed;
         # more than 1 m/s faster (a descent at idle, no airbrakes) -> descend less steeply
@@ -290,46 +309,40 @@ class Autopilot:
         gamma_c = math.asin(max(-0.5, min(0.5, hdot_c / V)))
         # trim at (V, phi, gamma_c): small-angle CG model (uavsim.aerodynamics.trim_point)
         cbank = max(cphi, 0.2)
-        cl_req = math.cos(gamma_c) / cbank * af.weight_n / qS
+        cg, sg = math.cos(gamma_c), math.sin(gamma_c)
+        cl_req = cg / cbank * weight / qS
         qh_turn = w_turn * sphi * hc
-        r1 = cl_req - e.CL0 - e.CLq * qh_turn
-        r2 = -e.Cm0 - e.Cmq * qh_turn
-        det = e.CLa * e.Cmde - e.CLde * e.Cma
-        a_trim = (r1 * e.Cmde - e.CLde * r2) / det
-        theta_ff = math.asin(max(-1.0, min(1.0, math.sin(gamma_c) * math.cos(a_trim)
-                                          + math.cos(gamma_c) * math.sin(a_trim) * cphi)))
+        r1 = cl_req - CL0 - CLq * qh_turn
+        r2 = -Cm0 - Cmq * qh_turn
+        a_trim = (r1 * Cmde - CLde * r2) / det_lon
+        theta_ff = math.asin(max(-1.0, min(1.0, sg * math.cos(a_trim) + cg * math.sin(a_trim) * cphi)))
         e_climb = (hdot_c - s.vz_mps) / V
-        theta_c = theta_ff + cfg.climb_gain * e_climb + self._i_climb
-        pl = cfg.pitch_limit_rad
+        theta_c = theta_ff + k_gamma * e_climb + self._i_climb
         theta_c = pl if theta_c > pl else (-pl if theta_c < -pl else theta_c)
         # angle-of-attack protection: never demand more pitch than keeps alpha <= alpha_max
-        a_room = self._alpha_max - s.alpha_rad
+        a_room = alpha_max - s.alpha_rad
         if theta_c > theta + a_room:
             theta_c = theta + a_room
         self.pitch_cmd = theta_c
 
         # ---- pitch: rate demand incl. the turn's pitch rate, elevator by moment inversion
-        theta_dot = cfg.pitch_gain_per_s * (theta_c - theta)
+        theta_dot = k_theta * (theta_c - theta)
         q_cmd = (theta_dot + r * sphi) / cbank
         alpha = s.alpha_rad
-        de = (af.Jy_kgm2 * cfg.pitch_rate_gain_per_s * (q_cmd - q) / (qS * af.c_m)
-              - (e.Cm0 + e.Cma * alpha + e.Cmq * hc * q)) / e.Cmde
-        de_max = af.elevator_max_rad
+        de = (jy_kq * (q_cmd - q) / (qS * c_m) - (Cm0 + Cma * alpha + Cmq * hc * q)) / Cmde
         if -de_max < de < de_max:
-            self._i_climb += cfg.climb_integral_per_s * e_climb * dt
+            self._i_climb += ki_climb * e_climb * dt
         de = de_max if de > de_max else (-de_max if de < -de_max else de)
 
         # ---- airspeed by throttle
         self.airspeed_cmd = command.airspeed_mps
-        cl_lin = e.CL0 + e.CLa * alpha
-        drag = qS * (k["C_D_p"] + cl_lin * cl_lin / (math.pi * af.oswald_e * af.aspect_ratio)
-                     + k["C_D_delta_e"] * abs(de))
-        thrust = drag + af.weight_n * math.sin(gamma_c) + af.mass_kg * (cfg.airspeed_gain_per_s * e_v + self._i_speed)
-        thr = throttle_for_thrust(af, thrust, V)
+        cl_lin = CL0 + CLa * alpha
+        drag = qS * (CDp + cl_lin * cl_lin / pi_e_ar + CDde * abs(de))
+        thrust = drag + weight * sg + mass * (k_v * e_v + self._i_speed)
+        thr = throttle_for_thrust(self.airframe, thrust, V)
         # anti-windup: the propeller gives no negative thrust and no more than full throttle
         if (thrust > 0.0 and thr < 1.0) or (thr >= 1.0 and e_v < 0) or (thrust <= 0.0 and e_v > 0):
-            self._i_speed += cfg.airspeed_integral_per_s2 * e_v * dt
-            lim_i = 0.3 * g
+            self._i_speed += ki_v * e_v * dt
             self._i_speed = lim_i if self._i_speed > lim_i else (-lim_i if self._i_speed < -lim_i else self._i_speed)
 
         self.elevator, self.aileron, self.rudder, self.throttle = de, da, dr, thr
