@@ -172,6 +172,7 @@ def test_cost_matrix_small_and_stacked_paths_agree():
     for j, d in enumerate(dets):  # one column at a time: per-pair kernels
         col, _ = TrackManager._costs(cart, [], [d])
         np.testing.assert_allclose(col[:, 0], big[:, j], rtol=1e-9, atol=1e-9)
-        one = TrackManager._costs_one(cart, d)
+        one, sig = TrackManager._costs_one(cart, d)
+        assert (sig is None) == (d.frame is Frame.WORLD)
         np.testing.assert_allclose(one, big[:, j], rtol=1e-9, atol=1e-9)
     assert np.all(np.isfinite(big))

@@ -378,14 +378,17 @@ class ConvertedMeasurementFilter:
     def update(self, detection: Detection) -> None:
         """Measurement update (the filter must already be predicted to detection.t_s)."""
         if self.conversion is Conversion.LOS_EKF and detection.frame is Frame.SPHERICAL:
-            sr, sa, se = spherical_sigmas("ConvertedMeasurementFilter", detection)
-            self.x, self.P = kernels_los_update(  # los_ekf.los_update of one track
-                self.x, self.P, c64(detection.value), sr, sa, se,
-                c64(detection.sensor_position_m), c64(detection.sensor_rotation),
-            )
-        else:
-            z, R = self.world_measurement(detection)
-            self.x, self.P, _, _ = kalman.update_position(self.x, self.P, z, R)
+            self._update_los(detection, *spherical_sigmas("ConvertedMeasurementFilter", detection))
+            return
+        z, R = self.world_measurement(detection)
+        self.x, self.P, _, _ = kalman.update_position(self.x, self.P, z, R)
+        self._cache = None
+
+    def _update_los(self, det: Detection, sr: float, sa: float, se: float) -> None:
+        """LOS_EKF update with a SPHERICAL detection already validated (its sigmas sr [m], sa, se [rad])."""
+        self.x, self.P = kernels_los_update(  # los_ekf.los_update of one track
+            self.x, self.P, c64(det.value), sr, sa, se, c64(det.sensor_position_m), c64(det.sensor_rotation)
+        )
         self._cache = None
 
 
@@ -430,6 +433,12 @@ def world_mucm(det: Detection) -> tuple[np.ndarray, np.ndarray]:
     kernels.mucm_world (the algebra of ``mucm`` written out in scalars, rotated to the
     world); tests/test_tracking_converted.py checks it against the array version.
     """
+    z, R, _ = world_mucm_sigmas(det)
+    return z, R
+
+
+def world_mucm_sigmas(det: Detection) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float]]:
+    """``world_mucm`` and the detection's validated (sigma_r [m], sigma_az, sigma_el [rad])."""
     if det.frame is not Frame.SPHERICAL:
         raise ValueError(f"world_conversion.detection.frame = {det.frame}: must be Frame.SPHERICAL")
     r, az, el = check_finite("world_conversion", "detection.value", det.value).tolist()
@@ -437,7 +446,8 @@ def world_mucm(det: Detection) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"world_conversion.detection.value[0] (range) = {r!r}: must be > 0 m")
     cov = check_spd("world_conversion", "detection.covariance", det.covariance, 3)
     sr, sa, se = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1]), math.sqrt(cov[2, 2])
-    return kernels_mucm_world(r, az, el, sr, sa, se, c64(det.sensor_position_m), c64(det.sensor_rotation))
+    z, R = kernels_mucm_world(r, az, el, sr, sa, se, c64(det.sensor_position_m), c64(det.sensor_rotation))
+    return z, R, (sr, sa, se)
 
 
 def _world_mucm_single(det: Detection) -> tuple[np.ndarray, np.ndarray]:
@@ -463,10 +473,8 @@ def batch_update(filters: list[ConvertedMeasurementFilter], detections: list[Det
             if d.frame is not Frame.SPHERICAL:
                 raise ValueError(f"batch_update.detection.frame = {d.frame}: must be Frame.SPHERICAL")
         sigmas = [spherical_sigmas("batch_update", d) for d in detections]
-        for f, d, (sr, sa, se) in zip(filters, detections, sigmas):
-            f.x, f.P = kernels_los_update(f.x, f.P, c64(d.value), sr, sa, se,
-                                          c64(d.sensor_position_m), c64(d.sensor_rotation))
-            f._cache = None
+        for f, d, sig in zip(filters, detections, sigmas):
+            f._update_los(d, *sig)
         return
     X = np.array([f.x for f in filters])
     P = np.array([f.P for f in filters])

@@ -41,7 +41,7 @@ from sensors.detection import Detection, Frame
 from sensors.tracking.association import chi2_threshold, chi2_thresholds, gnn_associate, mahalanobis_costs
 from sensors.tracking import kalman
 from sensors.tracking.converted import (
-    Conversion, ConvertedMeasurementFilter, batch_update, world_conversion, world_mucm,
+    Conversion, ConvertedMeasurementFilter, batch_update, world_conversion, world_mucm, world_mucm_sigmas,
 )
 from sensors.tracking.kernels import c64, gate_d2
 from sensors.tracking.kalman import CVKalmanFilter
@@ -147,6 +147,9 @@ class TrackManager:
 
     def update(self, detections: list[Detection]) -> None:
         """Fold in detections (any number, any sensors); grouped by t_s, oldest first."""
+        if len(detections) == 1:
+            self._update_group(float(detections[0].t_s), detections)
+            return
         groups: dict[float, list[Detection]] = {}
         for d in detections:
             groups.setdefault(float(d.t_s), []).append(d)
@@ -155,7 +158,7 @@ class TrackManager:
 
     def _update_group(self, t: float, dets: list[Detection]) -> None:
         live = [e for e in self._entries if e.filter.t_s <= t]
-        if len(dets) == 1 and all(isinstance(e.filter, _CARTESIAN) for e in live):
+        if len(dets) == 1 and all([isinstance(e.filter, _CARTESIAN) for e in live]):
             self._update_one(t, live, dets[0])
         else:
             self._update_many(t, live, dets)
@@ -211,7 +214,7 @@ class TrackManager:
         with per-track floats instead of cost matrices (one detection: GNN = cheapest gated track)."""
         kalman.batch_predict([e.filter for e in live], t)
         self.t_s = max(self.t_s, t)
-        d2 = self._costs_one(live, det) if live else []
+        d2, sig = self._costs_one(live, det) if live else ([], None)
         gate = chi2_threshold(self.gate_probability, 3)
         best, best_d2 = -1, math.inf
         for i, v in enumerate(d2):
@@ -222,7 +225,11 @@ class TrackManager:
                 e.coasting = True
         if best >= 0:
             e = live[best]
-            e.filter.update(det)  # for one track batch_update is f.update
+            f = e.filter
+            if sig is not None and type(f) is ConvertedMeasurementFilter and f.conversion is Conversion.LOS_EKF:
+                f._update_los(det, *sig)  # f.update(det) without validating det a second time
+            else:
+                f.update(det)  # for one track batch_update is f.update
             e.t_last_update_s = t
             e.n_updates += 1
             e.coasting = False
@@ -299,17 +306,19 @@ class TrackManager:
         return d2, dim
 
     @staticmethod
-    def _costs_one(cart: list[_Entry], det: Detection) -> list[float]:
+    def _costs_one(cart: list[_Entry], det: Detection) -> tuple[list[float], tuple[float, float, float] | None]:
         """d^2 of one detection against each Cartesian-state track (inf where a track cannot use it),
-        gated in world Cartesian coordinates as in ``_costs`` (kernels.gate_d2: 3x3 adjugate inverse)."""
+        gated in world Cartesian coordinates as in ``_costs`` (kernels.gate_d2: 3x3 adjugate inverse),
+        and the validated sigmas of a SPHERICAL detection (else None)."""
         frame = det.frame
+        sig = None
         if frame is Frame.SPHERICAL:
-            z, R = world_mucm(det)
+            z, R, sig = world_mucm_sigmas(det)
         elif frame is Frame.WORLD or frame is Frame.WORLD_STATE:
             z = c64(check_finite("TrackManager", "detection.value", det.value)[:3])
             R = c64(check_spd("TrackManager", "detection.covariance", det.covariance)[:3, :3])
         else:
-            return [math.inf] * len(cart)
+            return [math.inf] * len(cart), None
         radar_ok = frame is Frame.SPHERICAL or frame is Frame.WORLD
         linear_ok = frame is Frame.WORLD or frame is Frame.WORLD_STATE
         out = []
@@ -319,7 +328,7 @@ class TrackManager:
                 out.append(gate_d2(z, R, f.x, f.P))
             else:
                 out.append(math.inf)
-        return out
+        return out, sig
 
     def _start(self, det: Detection) -> _Entry | None:
         f = self.filter_factory(det)
