@@ -151,12 +151,21 @@ class Sensor(Protocol):
 
 def _quat_mat(q) -> np.ndarray:
     """Rotation matrix of a (w, x, y, z) quaternion, in plain floats (cheap for one)."""
-    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else (float(c) for c in q)
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q if type(q) is tuple else (float(c) for c in q)
     n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w * n, x * n, y * n, z * n
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _quat_floats(w: float, x: float, y: float, z: float) -> tuple:
+    """``_quat_mat`` as 9 row-major floats."""
+    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w * n, x * n, y * n, z * n
+    return (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
 
 
 def _pose_parts(pose):
@@ -194,13 +203,18 @@ def _pose_parts(pose):
 def runner_pose(runner, t_s: float, with_velocity: bool = True):
     """(position, rotation, velocity, omega_world) of the aircraft at t_s from a runner.
 
-    Position and orientation from ``runner.pose_at(t_s)`` (interpolated in
-    the last physics step); velocity and body rates (FLU) from the runner's
+    Position and orientation from ``runner.pose_floats_at(t_s)`` (or
+    ``pose_at``; interpolated in the last physics step); velocity and body rates (FLU) from the runner's
     current state if it has them (``velocity``, ``body_rates_flu``): the end
     of the step, which for range rate is exact to O(dt * acceleration).
     ``with_velocity=False`` skips them (v, omega None) for sensors that do not use them.
     """
-    p, R, v, w = _pose_parts(runner.pose_at(t_s))
+    pf = getattr(runner, "pose_floats_at", None)
+    if pf is not None:   # the same interpolation in plain floats (cheaper than pose_at's arrays)
+        x, y, z, qw, qx, qy, qz = pf(t_s)
+        p, R, v, w = np.array((x, y, z)), _quat_mat((qw, qx, qy, qz)), None, None
+    else:
+        p, R, v, w = _pose_parts(runner.pose_at(t_s))
     if not with_velocity:
         return p, R, None, None
     vel = getattr(runner, "velocity", None)
@@ -236,6 +250,8 @@ class SensorHook:
         self.n_measurements = 0
         # only range-rate devices read the sensor velocity
         self.needs_velocity = bool(getattr(sensor.config, "gives_range_rate", False))
+        self._off = tuple(np.asarray(self.offset_m, dtype=float).tolist())
+        self._rbs = tuple(np.asarray(self.R_body_sensor, dtype=float).reshape(9).tolist())
 
     def sensor_pose(self, p_body, R_world_body, v_body=None, omega_world=None) -> SensorPose:
         R = np.asarray(R_world_body, dtype=float)
@@ -254,6 +270,22 @@ class SensorHook:
         object.__setattr__(pose, "velocity_mps", v)
         return pose
 
+    def pose_from_floats(self, x: float, y: float, z: float, Rf: tuple) -> SensorPose:
+        """``sensor_pose`` for a body position and a row-major body rotation Rf (9 floats), without
+        velocity (zero), in plain floats (two small arrays instead of four numpy products)."""
+        R0, R1, R2, R3, R4, R5, R6, R7, R8 = Rf
+        ox, oy, oz = self._off
+        m0, m1, m2, m3, m4, m5, m6, m7, m8 = self._rbs
+        pose = object.__new__(SensorPose)
+        object.__setattr__(pose, "position_m", np.array((x + R0 * ox + R1 * oy + R2 * oz, y + R3 * ox + R4 * oy + R5 * oz,
+                                                         z + R6 * ox + R7 * oy + R8 * oz)))
+        object.__setattr__(pose, "rotation", np.array((
+            (R0 * m0 + R1 * m3 + R2 * m6, R0 * m1 + R1 * m4 + R2 * m7, R0 * m2 + R1 * m5 + R2 * m8),
+            (R3 * m0 + R4 * m3 + R5 * m6, R3 * m1 + R4 * m4 + R5 * m7, R3 * m2 + R4 * m5 + R5 * m8),
+            (R6 * m0 + R7 * m3 + R8 * m6, R6 * m1 + R7 * m4 + R8 * m7, R6 * m2 + R7 * m5 + R8 * m8))))
+        object.__setattr__(pose, "velocity_mps", _ZERO3)
+        return pose
+
     def measure_at(self, t_s: float, aircraft_pose) -> list[Detection]:
         p, R, v, w = _pose_parts(aircraft_pose)
         dets = self.sensor.measure(t_s, self.sensor_pose(p, R, v, w), self.world)
@@ -262,8 +294,14 @@ class SensorHook:
         return dets
 
     def __call__(self, t_s: float, runner) -> None:
-        p, R, v, w = runner_pose(runner, t_s, self.needs_velocity)
-        dets = self.sensor.measure(t_s, self.sensor_pose(p, R, v, w), self.world)
+        pf = None if self.needs_velocity else getattr(runner, "pose_floats_at", None)
+        if pf is not None:
+            x, y, z, qw, qx, qy, qz = pf(t_s)
+            pose = self.pose_from_floats(x, y, z, _quat_floats(qw, qx, qy, qz))
+        else:
+            p, R, v, w = runner_pose(runner, t_s, self.needs_velocity)
+            pose = self.sensor_pose(p, R, v, w)
+        dets = self.sensor.measure(t_s, pose, self.world)
         self.n_measurements += 1
         if dets:
             self.pending.extend(dets)
@@ -290,9 +328,15 @@ class SensorGroupHook:
         self._vel = any(h.needs_velocity for h in self.hooks)
 
     def __call__(self, t_s: float, runner) -> None:
-        p, R, v, w = runner_pose(runner, t_s, self._vel)
+        pf = None if self._vel else getattr(runner, "pose_floats_at", None)
+        if pf is not None:
+            x, y, z, qw, qx, qy, qz = pf(t_s)
+            Rf = _quat_floats(qw, qx, qy, qz)
+        else:
+            p, R, v, w = runner_pose(runner, t_s, self._vel)
         for h in self.hooks:
-            dets = h.sensor.measure(t_s, h.sensor_pose(p, R, v, w), h.world)
+            pose = h.pose_from_floats(x, y, z, Rf) if pf is not None else h.sensor_pose(p, R, v, w)
+            dets = h.sensor.measure(t_s, pose, h.world)
             h.n_measurements += 1
             if dets:
                 h.pending.extend(dets)

@@ -34,13 +34,17 @@ the same angular sigma as the azimuth, independently);
 positive opening) for devices that give it (``gives_range_rate``), with
 Gaussian noise of 3 sigma = ``range_rate_accuracy_mps``.
 
-Cost: per-world constants (geom ids, tolerances, radii) are cached on the
-first update; candidates and line-of-sight tests run in plain floats (with
-a few obstacles numpy's per-call overhead is larger than the work); the
-fan keeps one compact state array for the obstacles still being refined
-and casts into RayCaster's own buffers; Detections are built by
-``base.fast_detections``. ``experiments.benchmark_sensors`` times an
-update against a bare replay of its MuJoCo calls. The radar sees
+Cost: per-world constants and work arrays are built on the first update;
+the per-obstacle loops (culling, line of sight, the check of its ray, the
+fan's windows and its best rays, noise, compaction) are compiled kernels
+(sensors.devices.radar_kernels), and in the common case (straight-line or
+no movers) one kernel call does steps 1-2 with MuJoCo's C functions called
+directly (sensors.devices.mjc; ``compiled_calls = False`` makes the same
+calls through the Python bindings). Noise is drawn ahead in batches from
+the radar's own Generator (the same sequence of normals). ``measure_reference``
+is the plain-float definition the tests compare with.
+``experiments.benchmark_sensors`` times an update against a bare replay of
+its MuJoCo calls. The radar sees
 obstacles only (ground returns are clutter the device filters; the ground
 still blocks the line of sight).
 """
