@@ -355,7 +355,11 @@ class Radar:
         (``compiled_calls``) or through the bindings between kernels; the same results as
         ``measure_reference`` (the same random draws, geometry to rounding)."""
         fz = self._fused
-        if fz is None or fz[0] is not world or not self.compiled_calls or fz[1]._held:
+        if fz is None or fz[0] is not world:
+            if self._bufs is None or self._bufs[0] is not world:
+                self._buffers(world)   # a new world: build its buffers (and the fast path's tuple)
+            fz = self._fused
+        if fz is None or not self.compiled_calls or fz[1]._held:
             return self._measure(t_s, pose, world)
         # the common case in one kernel call: straight-line movers (or none), not held by a caller
         _, rc, ia, O, I, F, par, probe, probe_saved, own, xp, xi, S, AVO, pc, vec, dist, gid, gg, vb, tb, z0 = fz
