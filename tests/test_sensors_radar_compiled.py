@@ -99,3 +99,17 @@ def test_compiled_update_restores_the_movers_and_the_probe():
     np.testing.assert_array_equal(d.geom_xpos, before[0])
     np.testing.assert_array_equal(d.xipos, before[1])
     assert not world.raycaster._held
+
+
+def test_a_copied_radar_with_a_copied_world_rebuilds_its_caches():
+    import copy
+    world = build_world(random_obstacles(10, np.random.default_rng(2)), initial_position_m=(0.0, 0.0, ALT_M))
+    radar = make_sensor(preset("usharp_patch"), np.random.default_rng(0))
+    pose = _poses()[0]
+    radar.measure(1.0, pose, world)
+    r2 = copy.deepcopy(radar)
+    assert r2._fused is None and r2._bufs is None
+    a, b = radar.measure(1.5, pose, world), r2.measure(1.5, pose, world)
+    assert [d.truth_id for d in a] == [d.truth_id for d in b]
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.value, y.value)

@@ -117,6 +117,13 @@ class Radar:
         else:
             self._cone = None
 
+    def __getstate__(self) -> dict:
+        """Copies and pickles drop the per-world caches (they hold views of, and the addresses of,
+        this world's MjData; a copy rebuilds them for its own world)."""
+        state = self.__dict__.copy()
+        state["_wcache"] = state["_bufs"] = state["_cbufs"] = state["_fused"] = None
+        return state
+
     @property
     def sensor_id(self) -> str:
         return self.config.name
