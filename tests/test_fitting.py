@@ -292,7 +292,14 @@ def test_compiled_solver_matches_scipy_least_squares():
         assert np.allclose(jac, ref.jac, rtol=1e-8, atol=1e-8)
 
 
-def test_warm_up_runs():
+def test_warm_up_and_a_cold_along_beam_fit_run():
+    """warm_up loads the kernels; a cold along-beam fit then calls the Jacobian kernel from Python as
+    well as from the compiled solver (a returned array failed to box when loaded from the cache)."""
     from sensors.shapes.fitting import warm_up
 
-    warm_up()  # loads the compiled kernels; no result
+    warm_up()
+    truth = _truth_box()
+    origin = _origin(truth, 45.0)
+    pts = scan_superellipsoid(truth, origin, 200, 0.07, np.random.default_rng(3))
+    res = fit_superellipsoid(pts, origin, FitConfig(range_sigma_m=0.07), hit_residual="beam")
+    assert res.hit_residual == "beam" and math.isfinite(res.depth_std_m)

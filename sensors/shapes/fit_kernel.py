@@ -231,14 +231,15 @@ def _local_dir(bx, by, bz, cy, sy):
 @numba.njit(cache=True)
 def jacobian_exact(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs_dir, fs_tmax, closest,
                            fs_weight, sil_o, sil_d, sil_sigma, sil_weight, sil_hinge, tie_weight, view, sph_log,
-                           sph_sign, depth_weight, depth_ref, log_prior_m, prior_sigma, sig, r0):
-    """The exact derivative (n_residuals, 9) of ``residuals_one`` at ``th``, whose residuals are ``r0``.
+                           sph_sign, depth_weight, depth_ref, log_prior_m, prior_sigma, sig, r0, jac):
+    """The exact derivative of ``residuals_one`` at ``th`` (whose residuals are ``r0``) into ``jac`` (n, 9).
 
     Kinks (hinges, clips, the floored incidence, the arg-max of the support function) take the
-    derivative of the active branch.
+    derivative of the active branch. (It fills an array rather than returning one: a cached numba
+    function that is also compiled into another one fails to box a returned array, numba 0.68.)
     """
     out = r0
-    jac = np.zeros((r0.shape[0], 9))
+    jac[:, :] = 0.0
     c0, c1, c2 = th[0], th[1], th[2]
     a0, a1, a2 = math.exp(th[3]), math.exp(th[4]), math.exp(th[5])
     cy, sy = math.cos(th[6]), math.sin(th[6])
@@ -414,7 +415,6 @@ def jacobian_exact(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs
     if prior_sigma > 0:
         for j in range(3):
             jac[row + 2 + j, 3 + j] = 1.0 / prior_sigma
-    return jac
 
 
 @numba.njit(cache=True)

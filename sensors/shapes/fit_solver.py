@@ -223,7 +223,8 @@ def solve_trf(x0, lb, ub, ftol, xtol, gtol, max_nfev, args):
     nfev = 1
     if not np.all(np.isfinite(f)):
         return x, np.inf, f, np.zeros((m, n)), nfev, -3  # least_squares raises: "not finite in the initial point"
-    J = jacobian_exact(x, *args, f)
+    J = np.empty((m, n))
+    jacobian_exact(x, *args, f, J)
     cost = 0.5 * (f @ f)
     g = J.T @ f
     scale_inv = np.sqrt(np.sum(J * J, axis=0))
@@ -310,7 +311,7 @@ def solve_trf(x0, lb, ub, ftol, xtol, gtol, max_nfev, args):
             x = x_new
             f = f_new.copy()
             cost = cost_new
-            J = jacobian_exact(x, *args, f)
+            jacobian_exact(x, *args, f, J)
             g = J.T @ f
             scale_inv = np.maximum(np.sqrt(np.sum(J * J, axis=0)), scale_inv)
             scale = 1.0 / scale_inv

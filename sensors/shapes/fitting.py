@@ -571,7 +571,9 @@ class _Problem:
             fresh = not (last is not None and np.array_equal(last[0], th) and last[1] == self.hit_mode
                          and last[2] == self.depth_ratio and last[3] == self.tie_weight and last[4] is self.sil_o)
             r0 = self.residuals(th) if fresh else last[5]
-            return jacobian_exact(np.asarray(th, dtype=float), *self._kernel_args(), r0)
+            jac = np.empty((len(r0), 9))
+            jacobian_exact(np.asarray(th, dtype=float), *self._kernel_args(), r0, jac)
+            return jac
         h = 1e-6 * np.maximum(1.0, np.abs(th))
         if (last is not None and np.array_equal(last[0], th) and last[1] == self.hit_mode
                 and last[2] == self.depth_ratio and last[3] == self.tie_weight and last[4] is self.sil_o):
