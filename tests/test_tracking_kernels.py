@@ -176,3 +176,9 @@ def test_cost_matrix_small_and_stacked_paths_agree():
         assert (sig is None) == (d.frame is Frame.WORLD)
         np.testing.assert_allclose(one, big[:, j], rtol=1e-9, atol=1e-9)
     assert np.all(np.isfinite(big))
+
+
+def test_warm_up_loads_every_kernel_with_the_hot_path_types():
+    kernels.warm_up()
+    for k in (kernels.cv_predict, kernels.los_update, kernels.mucm_world, kernels.gate_d2, kernels.spd_ok):
+        assert len(k.signatures) >= 1

@@ -232,3 +232,17 @@ def spd_ok(c):
             else:
                 L[i, j] = s / L[j, j]
     return True
+
+
+def warm_up() -> None:
+    """Load (on a fresh machine: compile, ~2.5 s once, then cached) every kernel above.
+
+    Their first call in a process costs ~0.4 s of loading from the on-disk cache; a caller that
+    times the tracker (the closed loop) can call this once at set-up so no update is charged for it.
+    """
+    x, P, v3, m3 = np.zeros(6), np.eye(6), np.array([50.0, 0.0, 0.0]), np.eye(3)
+    cv_predict(x, P, 0.01, 1.0)
+    los_update(np.array([50.0, 0.0, 0.0, 0.0, 0.0, 0.0]), P, v3, 0.07, 1e-3, 1e-3, np.zeros(3), m3)
+    mucm_world(50.0, 0.0, 0.0, 0.07, 1e-3, 1e-3, np.zeros(3), m3)
+    gate_d2(v3, m3, x, P)
+    spd_ok(m3)
