@@ -119,8 +119,9 @@ def bench_count(n: int, seed: int, repeats: int) -> dict:
                                                  saved["fan_buffer"](o, n_, tt, cutoff_m))[1]
     rc.nearest_points = lambda o, g, tt, dm: (trace.append(("near", np.array(o), np.asarray(g, int), dm)),
                                               saved["nearest_points"](o, g, tt, dm))[1]
-    rc.probe_distances = lambda g, dm, out_, rows_: (trace.append(("near", pose.position_m.copy(), np.asarray(g, int),
-                                                                   float(dm))), saved["probe_distances"](g, dm, out_, rows_))[1]
+    rc.probe_distances = lambda g, dm, out_, rows_: (
+        trace.append(("near", pose.position_m.copy(), np.asarray(g, int), float(dm))),
+        saved["probe_distances"](g, dm, out_, rows_))[1]
     rc.nearest_points_list = lambda o, g, tt, dm: (trace.append(("near", np.array(o), np.asarray(g, int), dm)),
                                                    saved["nearest_points_list"](o, g, tt, dm))[1]
     compiled = radar.compiled_calls

@@ -277,8 +277,8 @@ class SensorHook:
         ox, oy, oz = self._off
         m0, m1, m2, m3, m4, m5, m6, m7, m8 = self._rbs
         pose = object.__new__(SensorPose)
-        object.__setattr__(pose, "position_m", np.array((x + R0 * ox + R1 * oy + R2 * oz, y + R3 * ox + R4 * oy + R5 * oz,
-                                                         z + R6 * ox + R7 * oy + R8 * oz)))
+        object.__setattr__(pose, "position_m", np.array((
+            x + R0 * ox + R1 * oy + R2 * oz, y + R3 * ox + R4 * oy + R5 * oz, z + R6 * ox + R7 * oy + R8 * oz)))
         object.__setattr__(pose, "rotation", np.array((
             (R0 * m0 + R1 * m3 + R2 * m6, R0 * m1 + R1 * m4 + R2 * m7, R0 * m2 + R1 * m5 + R2 * m8),
             (R3 * m0 + R4 * m3 + R5 * m6, R3 * m1 + R4 * m4 + R5 * m7, R3 * m2 + R4 * m5 + R5 * m8),

@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 from sensors.devices.mjc import geom_distance, multi_ray
 from sensors.raycast import hold_kernel, restore_kernel
