@@ -736,11 +736,25 @@ def _mover_update(world: World) -> Callable[[Runner], None]:
     return move
 
 
+def _warm_up_kernels(s: Scenario) -> None:
+    """Load the compiled (numba) kernels of the tracker and the fitter at set-up, so that no timed
+    stage of the first encounter in a process pays for loading them from the on-disk cache (or, on a
+    fresh machine, for compiling them once)."""
+    from sensors.tracking.kernels import warm_up as warm_tracking
+
+    warm_tracking()
+    if s.shape_fitting.enabled:
+        from sensors.shapes.fitting import warm_up as warm_fitting
+
+        warm_fitting()
+
+
 def build(s: Scenario, seeds: np.random.SeedSequence | None = None, *, record: bool = True,
           profile: bool = False) -> tuple[World, Runner, ClosedLoop, StageTimer]:
     """World, runner and closed loop of a scenario, ready to run."""
     seeds = seeds if seeds is not None else seed_sequence(s)
     timer = StageTimer(enabled=record or profile)  # sweeps (record=False) skip the stage timers
+    _warm_up_kernels(s)
     world = build_world(obstacle_truths(s), airframe=str(airframe_xml_path(s.aircraft.airframe)),
                         initial_position_m=tuple(s.aircraft.start_position_m),
                         timestep_s=s.simulation.physics_dt_s)
