@@ -226,8 +226,11 @@ class Autopilot:
          lim_i) = self._k
         dt = self.dt_s
         g = GRAVITY_MPS2
-        V = max(s.airspeed_mps, 1.0)
-        Vg = max(s.ground_speed_mps, 1.0)
+        # max() and min() written out as conditionals (same results, NaN included: max(x, c) keeps x
+        # unless c > x; min(c, x) keeps x only if x < c); the builtins cost more than the rest of a line
+        V, Vg = s.airspeed_mps, s.ground_speed_mps
+        V = 1.0 if 1.0 > V else V
+        Vg = 1.0 if 1.0 > Vg else Vg
         phi, theta = s.roll_rad, s.pitch_rad
         p, q, r = s.p_radps, s.q_radps, s.r_radps
         sphi, cphi = math.sin(phi), math.cos(phi)
@@ -304,18 +307,23 @@ class Autopilot:
             hdot_c -= e_v - 1.0
             hdot_c = -cl if hdot_c < -cl else hdot_c
         elif e_v < -1.0 and hdot_c < 0.0:
-            hdot_c = min(0.0, hdot_c - 3.0 * (e_v + 1.0))
+            hdot_c = hdot_c - 3.0 * (e_v + 1.0)
+            hdot_c = hdot_c if hdot_c < 0.0 else 0.0
         self.climb_cmd = hdot_c
-        gamma_c = math.asin(max(-0.5, min(0.5, hdot_c / V)))
+        x = hdot_c / V
+        x = x if x < 0.5 else 0.5
+        gamma_c = math.asin(x if x > -0.5 else -0.5)
         # trim at (V, phi, gamma_c): small-angle CG model (uavsim.aerodynamics.trim_point)
-        cbank = max(cphi, 0.2)
+        cbank = 0.2 if 0.2 > cphi else cphi
         cg, sg = math.cos(gamma_c), math.sin(gamma_c)
         cl_req = cg / cbank * weight / qS
         qh_turn = w_turn * sphi * hc
         r1 = cl_req - CL0 - CLq * qh_turn
         r2 = -Cm0 - Cmq * qh_turn
         a_trim = (r1 * Cmde - CLde * r2) / det_lon
-        theta_ff = math.asin(max(-1.0, min(1.0, sg * math.cos(a_trim) + cg * math.sin(a_trim) * cphi)))
+        x = sg * math.cos(a_trim) + cg * math.sin(a_trim) * cphi
+        x = x if x < 1.0 else 1.0
+        theta_ff = math.asin(x if x > -1.0 else -1.0)
         e_climb = (hdot_c - s.vz_mps) / V
         theta_c = theta_ff + k_gamma * e_climb + self._i_climb
         theta_c = pl if theta_c > pl else (-pl if theta_c < -pl else theta_c)
