@@ -221,7 +221,7 @@ class PotentialFieldAvoider:
             self.tracker.update_xyz(px, py, pz)
         p_close, p_next = self.tracker.targets_xyz(px, py, pz)
         f_at = attraction_xyz(pt, p_close, p_next, cfg.field.alpha_pf,
-                              max(speed, 1.0) * cfg.field.path_capture_time_s)
+                              (1.0 if 1.0 > speed else speed) * cfg.field.path_capture_time_s)  # max(speed, 1)
         f_rep = (0.0, 0.0, 0.0)
         threats: list = []
         level_off = False

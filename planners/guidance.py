@@ -91,7 +91,15 @@ def command_from_xyz(vd: tuple, vc: tuple, airspeed_mps: float, config: Guidance
         omega = 0.0
     else:
         err = wrap_pi(math.atan2(dx, dy) - math.atan2(cx, cy))
-        bound = config._g_tan_phi / max(speed, config.min_speed_mps)  # max_turn_rate_radps
-        omega = min(bound, max(-bound, config.course_gain_per_s * err))
-    climb = min(config.max_climb_rate_mps, max(-config.max_descent_rate_mps, float(dz)))
+        # max()/min() written out: max(a, b) = b if b > a else a, min(a, b) = b if b < a else a
+        lo = config.min_speed_mps
+        bound = config._g_tan_phi / (lo if lo > speed else speed)  # max_turn_rate_radps
+        w = config.course_gain_per_s * err
+        w = w if w > -bound else -bound
+        omega = w if w < bound else bound
+    c = float(dz)
+    lo = -config.max_descent_rate_mps
+    c = c if c > lo else lo
+    hi = config.max_climb_rate_mps
+    climb = c if c < hi else hi
     return Command._trusted(float(airspeed_mps), omega, climb)

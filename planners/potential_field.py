@@ -91,7 +91,7 @@ def attraction_xyz(p: tuple, p_close: tuple, p_next: tuple, alpha_pf: float,
     tx, ty, tz = cx - px, cy - py, cz - pz
     n1 = math.sqrt(tx * tx + ty * ty + tz * tz)
     if n1 > 0.0:
-        s1 = max(n1, capture_distance_m)
+        s1 = capture_distance_m if capture_distance_m > n1 else n1  # max(n1, capture)
         tx, ty, tz = tx / s1, ty / s1, tz / s1
     ux, uy, uz = nx - cx, ny - cy, nz - cz
     n2 = math.sqrt(ux * ux + uy * uy + uz * uz)
@@ -152,7 +152,9 @@ def repulsion_term(d0: tuple, dist_m: float, rc: float, rs: float, ra: float, s_
     if dist_m <= rs:
         g = s_max
     else:
-        g = min(max(s_max * (ra - dist_m) / (ra - rs), 0.0), s_max)
+        g = s_max * (ra - dist_m) / (ra - rs)
+        g = 0.0 if 0.0 > g else g  # min(max(g, 0), s_max)
+        g = s_max if s_max < g else g
     return (cx * g, cy * g, cz * g)
 
 
@@ -165,4 +167,5 @@ def obstacle_angle_xyz(m: tuple, d0: tuple) -> float:
     if nm == 0.0 or not nd > 0.0:
         return 0.0
     c = -(dx * mx + dy * my + dz * mz) / (nm * nd)
-    return math.acos(min(1.0, max(-1.0, c)))
+    c = c if c > -1.0 else -1.0  # min(1, max(-1, c))
+    return math.acos(c if c < 1.0 else 1.0)

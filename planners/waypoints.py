@@ -161,5 +161,7 @@ class WaypointTracker:
         ab2 = bx * bx + by * by + bz * bz
         if ab2 == 0.0:
             return (ax, ay, az), tuple(wp)
-        s = min(1.0, max(0.0, ((px - ax) * bx + (py - ay) * by + (pz - az) * bz) / ab2))
+        s = ((px - ax) * bx + (py - ay) * by + (pz - az) * bz) / ab2
+        s = s if s > 0.0 else 0.0  # min(1, max(0, s))
+        s = s if s < 1.0 else 1.0
         return (ax + bx * s, ay + by * s, az + bz * s), tuple(wp)

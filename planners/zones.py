@@ -119,14 +119,16 @@ class ZonePolicy:
             if math.isfinite(ax + ay + az + bx + by + bz):
                 dx, dy, dz = ax - bx, ay - by, az - bz
                 rc = b + self.own_radius_m
-                rs = rc + max(self.min_margin_m, math.sqrt(dx * dx + dy * dy + dz * dz) * self.reaction_time_s)
+                mm, m = self.min_margin_m, math.sqrt(dx * dx + dy * dy + dz * dz) * self.reaction_time_s
+                rs = rc + (m if m > mm else mm)  # max(mm, m)
                 v = math.sqrt(ax * ax + ay * ay + az * az)
                 if v == 0.0:
                     ra = rs + max(rs, 1e-3)
                 else:
                     phi = math.radians(self.bank_limit_deg)
                     r = v * v / (G_MPS2 * math.tan(phi))
-                    t_turn = (r / v) * math.acos(max(-1.0, 1.0 - rs / r))
+                    c = 1.0 - rs / r
+                    t_turn = (r / v) * math.acos(c if c > -1.0 else -1.0)  # max(-1, c)
                     ra = rs + self.lead_factor * v * (phi / math.radians(self.roll_rate_limit_degps) + t_turn)
                 if math.isfinite(ra) and ra > rs:  # rc, rs finite too: ra sums them
                     return SafetyZones._trusted(rc, rs, ra, float(self.detection_radius_m))
