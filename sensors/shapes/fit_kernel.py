@@ -239,7 +239,9 @@ def jacobian_exact(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs
     function that is also compiled into another one fails to box a returned array, numba 0.68.)
     """
     out = r0
-    jac[:, :] = 0.0
+    for i in range(jac.shape[0]):
+        for k in range(9):
+            jac[i, k] = 0.0
     c0, c1, c2 = th[0], th[1], th[2]
     a0, a1, a2 = math.exp(th[3]), math.exp(th[4]), math.exp(th[5])
     cy, sy = math.cos(th[6]), math.sin(th[6])
@@ -250,6 +252,12 @@ def jacobian_exact(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs
     dn = np.empty((3, 9))
     dtau = np.empty(9)
     dlim = np.empty(9)
+    dt = np.empty(9)  # scratch of the free-space and silhouette rows
+    dts = np.empty(9)
+    dh = np.empty(9)
+    dref = np.empty(9)
+    ys = np.empty(3)
+    dy = np.empty((3, 9))
     n = pts.shape[0]
     for i in range(n):
         x0, x1, x2 = _local_point(pts[i, 0], pts[i, 1], pts[i, 2], c0, c1, c2, cy, sy, dx)
@@ -319,45 +327,49 @@ def jacobian_exact(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs
         o0, o1, o2 = _local_point(fs_org[i, 0], fs_org[i, 1], fs_org[i, 2], c0, c1, c2, cy, sy, dx)
         b0, b1, b2 = _local_dir(fs_dir[i, 0], fs_dir[i, 1], fs_dir[i, 2], cy, sy)
         t = fs_tmax[i]
-        dt = np.zeros(9)
+        flat = True
         if closest:
-            t, dt = _closest_t(o0, o1, o2, b0, b1, b2, dx, a0, a1, a2, th)
+            t = _closest_t(o0, o1, o2, b0, b1, b2, dx, a0, a1, a2, dt)
+            flat = False
             if t <= 0.0:
                 t = 0.0
-                dt[:] = 0.0
+                flat = True
             elif t >= fs_tmax[i]:
                 t = fs_tmax[i]
-                dt[:] = 0.0
+                flat = True
+        if flat:
+            for k in range(9):
+                dt[k] = 0.0
         _ray_point(o0, o1, o2, b0, b1, b2, t, dt, dx, dx2)
         _plane_jac(o0 + t * b0, o1 + t * b1, o2 + t * b2, dx2, a0, a1, a2, e0, e2, dd, dn)
         for k in range(9):
             jac[row + i, k] = fs_weight * dd[k] / sig
     row += fs_org.shape[0]
-    dy = np.empty((3, 9))
     for i in range(sil_o.shape[0]):
         o0, o1, o2 = _local_point(sil_o[i, 0], sil_o[i, 1], sil_o[i, 2], c0, c1, c2, cy, sy, dx)
         b0, b1, b2 = _local_dir(sil_d[i, 0], sil_d[i, 1], sil_d[i, 2], cy, sy)
-        tstar, dts = _closest_t(o0, o1, o2, b0, b1, b2, dx, a0, a1, a2, th)
+        tstar = _closest_t(o0, o1, o2, b0, b1, b2, dx, a0, a1, a2, dts)
         w0, w1, w2 = b0 / a0, b1 / a1, b2 / a2
         wd = w0 * w0 + w1 * w1 + w2 * w2
         h = 0.35 / math.sqrt(wd)
-        dh = np.empty(9)
         for k in range(9):
             dw0 = (b1 / a0 if k == 6 else 0.0) - (w0 if k == 3 else 0.0)
             dw1 = (-b0 / a1 if k == 6 else 0.0) - (w1 if k == 4 else 0.0)
             dw2 = -(w2 if k == 5 else 0.0)
             dh[k] = -0.5 * h / wd * 2.0 * (w0 * dw0 + w1 * dw1 + w2 * dw2)
-        ys = np.empty(3)
         for j in range(3):
             off = j - 1.0
             t = tstar + off * h
-            dt = dts + off * dh
+            for k in range(9):
+                dt[k] = dts[k] + off * dh[k]
             _ray_point(o0, o1, o2, b0, b1, b2, t, dt, dx, dx2)
             ys[j] = _plane_jac(o0 + t * b0, o1 + t * b1, o2 + t * b2, dx2, a0, a1, a2, e0, e2, dd, dn)[0]
-            dy[j, :] = dd
+            for k in range(9):
+                dy[j, k] = dd[k]
         y0, y1, y2 = ys[0], ys[1], ys[2]
         curv = y0 - 2 * y1 + y2
-        dref = dy[1].copy()
+        for k in range(9):
+            dref[k] = dy[1, k]
         ref = y1
         if curv > 1e-12:
             ref = y1 - (y2 - y0) ** 2 / (8 * curv)
@@ -378,10 +390,12 @@ def jacobian_exact(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs
                 dref[k] = dy[jmin, k] - 0.5 * sgn * (dy[2, k] - dy[0, k])
             ref = lo
         if ref > ymin:
-            dref[:] = dy[jmin]
+            for k in range(9):
+                dref[k] = dy[jmin, k]
             ref = ymin
         if sil_hinge and ref > 0.0:
-            dref[:] = 0.0
+            for k in range(9):
+                dref[k] = 0.0
         for k in range(9):
             jac[row + i, k] = sil_weight * dref[k] / sil_sigma[i]
     row += sil_o.shape[0]
@@ -418,14 +432,13 @@ def jacobian_exact(th, pts, dirs, beam_mode, min_cos, steps, reach_m, fs_org, fs
 
 
 @numba.njit(cache=True)
-def _closest_t(o0, o1, o2, b0, b1, b2, do, a0, a1, a2, th):
-    """t* = -(u . w) / (w . w) (u = o / a, w = b / a: closest approach in the size-normalised frame) and dt*."""
+def _closest_t(o0, o1, o2, b0, b1, b2, do, a0, a1, a2, dt):
+    """t* = -(u . w) / (w . w) (u = o / a, w = b / a: closest approach in the size-normalised frame); dt* into dt."""
     u0, u1, u2 = o0 / a0, o1 / a1, o2 / a2
     w0, w1, w2 = b0 / a0, b1 / a1, b2 / a2
     num = u0 * w0 + u1 * w1 + u2 * w2
     den = w0 * w0 + w1 * w1 + w2 * w2
     t = -num / den
-    dt = np.empty(9)
     for k in range(9):
         du0, du1, du2 = do[0, k] / a0, do[1, k] / a1, do[2, k] / a2
         dw0 = b1 / a0 if k == 6 else 0.0
@@ -443,7 +456,7 @@ def _closest_t(o0, o1, o2, b0, b1, b2, do, a0, a1, a2, th):
         dnum = du0 * w0 + u0 * dw0 + du1 * w1 + u1 * dw1 + du2 * w2 + u2 * dw2
         dden = 2.0 * (w0 * dw0 + w1 * dw1 + w2 * dw2)
         dt[k] = -(dnum * den - num * dden) / (den * den)
-    return t, dt
+    return t
 
 
 @numba.njit(cache=True)

@@ -210,6 +210,27 @@ def _tr_subproblem(n, m, uf, s, V, Delta, alpha0):
 
 
 @numba.njit(cache=True)
+def _finite(v):
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _col_norms(J, out):
+    """out[j] = |J[:, j]| (scalar loops: numba compiles them much faster than np.sum(axis=0))."""
+    m, n = J.shape
+    for j in range(n):
+        out[j] = 0.0
+    for i in range(m):
+        for j in range(n):
+            out[j] += J[i, j] * J[i, j]
+    for j in range(n):
+        out[j] = math.sqrt(out[j])
+
+
+@numba.njit(cache=True)
 def solve_trf(x0, lb, ub, ftol, xtol, gtol, max_nfev, args):
     """least_squares(trf, x_scale="jac") of the fit residuals ``residuals_one(x, *args, out)``.
 
@@ -221,32 +242,41 @@ def solve_trf(x0, lb, ub, ftol, xtol, gtol, max_nfev, args):
     residuals_one(x, *args, f)
     m = f.shape[0]
     nfev = 1
-    if not np.all(np.isfinite(f)):
-        return x, np.inf, f, np.zeros((m, n)), nfev, -3  # least_squares raises: "not finite in the initial point"
     J = np.empty((m, n))
+    if not _finite(f):
+        return x, np.inf, f, J, nfev, -3  # least_squares raises: "not finite in the initial point"
     jacobian_exact(x, *args, f, J)
     cost = 0.5 * (f @ f)
     g = J.T @ f
-    scale_inv = np.sqrt(np.sum(J * J, axis=0))
+    scale_inv = np.empty(n)
+    _col_norms(J, scale_inv)
     for i in range(n):
         if scale_inv[i] == 0:
             scale_inv[i] = 1.0
     scale = 1.0 / scale_inv
     v, dv = _cl_scaling(x, g, lb, ub)
+    Delta = 0.0
     for i in range(n):
         if dv[i] != 0:
             v[i] *= scale_inv[i]
-    Delta = math.sqrt(np.sum((x * scale_inv / np.sqrt(v)) ** 2))
+        Delta += (x[i] * scale_inv[i] / math.sqrt(v[i])) ** 2
+    Delta = math.sqrt(Delta)
     if Delta == 0:
         Delta = 1.0
     f_aug = np.zeros(m + n)
-    J_aug = np.empty((m + n, n))
+    J_aug = np.zeros((m + n, n))
     alpha = 0.0
     status = -1
     f_new = np.empty(m)
+    d = np.empty(n)
+    diag_h = np.empty(n)
+    g_h = np.empty(n)
+    cn = np.empty(n)
     while True:
         v, dv = _cl_scaling(x, g, lb, ub)
-        g_norm = np.max(np.abs(g * v))
+        g_norm = 0.0
+        for i in range(n):
+            g_norm = max(g_norm, abs(g[i] * v[i]))
         if g_norm < gtol:
             status = 1
         if status != -1 or nfev == max_nfev:
@@ -254,12 +284,15 @@ def solve_trf(x0, lb, ub, ftol, xtol, gtol, max_nfev, args):
         for i in range(n):
             if dv[i] != 0:
                 v[i] *= scale_inv[i]
-        d = np.sqrt(v) * scale
-        diag_h = g * dv * scale
-        g_h = d * g
+            d[i] = math.sqrt(v[i]) * scale[i]
+            diag_h[i] = g[i] * dv[i] * scale[i]
+            g_h[i] = d[i] * g[i]
         f_aug[:m] = f
-        J_aug[:m] = J * d
-        J_aug[m:] = np.diag(np.sqrt(diag_h))
+        for i in range(m):
+            for j in range(n):
+                J_aug[i, j] = J[i, j] * d[j]
+        for j in range(n):
+            J_aug[m + j, j] = math.sqrt(diag_h[j])
         J_h = J_aug[:m]
         U, s, Vt = np.linalg.svd(J_aug, full_matrices=False)
         V = Vt.T
@@ -276,7 +309,7 @@ def solve_trf(x0, lb, ub, ftol, xtol, gtol, max_nfev, args):
             residuals_one(x_new, *args, f_new)
             nfev += 1
             step_h_norm = math.sqrt(step_h @ step_h)
-            if not np.all(np.isfinite(f_new)):
+            if not _finite(f_new):
                 Delta = 0.25 * step_h_norm
                 continue
             cost_new = 0.5 * (f_new @ f_new)
@@ -313,8 +346,10 @@ def solve_trf(x0, lb, ub, ftol, xtol, gtol, max_nfev, args):
             cost = cost_new
             jacobian_exact(x, *args, f, J)
             g = J.T @ f
-            scale_inv = np.maximum(np.sqrt(np.sum(J * J, axis=0)), scale_inv)
-            scale = 1.0 / scale_inv
+            _col_norms(J, cn)
+            for i in range(n):
+                scale_inv[i] = max(cn[i], scale_inv[i])
+                scale[i] = 1.0 / scale_inv[i]
     if status == -1:
         status = 0
     return x, cost, f, J, nfev, status
