@@ -22,6 +22,9 @@ and the obstacle-motion pre-step; "physics" is the rest of ``Runner.run``:
 ``mj_step`` and the runner's own loop. The timers add about 0.3 us per
 call.
 
+An untimed 30 s warm-up flight first loads the compiled (numba) kernels
+(on a fresh machine it compiles them, once per install).
+
 The same encounter is flown with the fitter at 1 Hz and without it (what
 the shape fitting costs), then with 10, 50 and 200 obstacles: the five
 standard ones plus obstacles drawn (fixed seed) in a 600 m x 1200 m x 100 m
@@ -127,6 +130,11 @@ def run(out_dir: str | Path | None = None, quick: bool = False, repeats: int = 3
     if quick:
         base = scenario_from_dict(set_path(scenario_to_dict(base), "duration_s", 10.0), check_airframe=False)
         repeats = 1
+    # one untimed warm-up flight: loads the compiled kernels (compiles them, on a fresh machine)
+    t0 = time.process_time()
+    run_encounter(scenario_from_dict(set_path(scenario_to_dict(base), "duration_s", 30.0), check_airframe=False),
+                  record=False)
+    print(f"warm-up flight (loads the numba kernels; compiles them once per install): {time.process_time() - t0:.1f} s CPU")
     results: dict[str, Any] = {"standard": measure(base, repeats)}
     print_measurement(results["standard"])
     # what the shape fitting costs: the same encounter with the fitter at 1 Hz and without it

@@ -651,19 +651,19 @@ class ClosedLoop:
         prior = self.s.shape_fitting.prior_radius_m
         for tr in self.tracker.tracks:
             v = tr.velocity_mps
-            p = tr.position_m + v * (t_s - tr.t_s)
             fit = self.fits.get(tr.track_id)
             if fit is not None:
                 centre = fit.center_m + v * (t_s - fit.t_ref_s)
                 # never below the prior: early fits on a few returns of one face come out undersized
                 radius = max(fit.bounding_radius_m, prior)
             else:
-                centre, radius = p, prior
+                centre, radius = tr.position_m + v * (t_s - tr.t_s), prior
             zones = self.policy.zones(radius, v_own, v)
             states.append(ObstacleState(tr.track_id, centre, v, zones, ObstacleKind.MOVING))
             if self.record:
-                self.track_rows.append((t_s, tr.track_id, *centre, *v, radius, fit is not None,
-                                        float(np.sqrt(np.trace(tr.covariance[:3, :3])))))
+                c = tr.covariance
+                self.track_rows.append((t_s, tr.track_id, *centre.tolist(), *v.tolist(), radius, fit is not None,
+                                        math.sqrt(c[0, 0] + c[1, 1] + c[2, 2])))
         return ObstacleSet.from_states(states)
 
     def _plan_tick(self, t_s: float, runner: Runner) -> None:
