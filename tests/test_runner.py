@@ -211,3 +211,72 @@ def test_uavsim_demo_command(capsys, tmp_path):
     out = capsys.readouterr().out
     assert "uavsim demo: airframe aerosonde4" in out and "result: OK" in out
     assert (tmp_path / "trajectory.csv").is_file()
+
+
+def _mast_world_runner(duration_s: float, mover: bool = False) -> Runner:
+    from dm_control import mjcf
+
+    from uavsim.paths import models_dir
+
+    arena = mjcf.RootElement(model="world")
+    arena.worldbody.add("geom", name="floor", type="plane", size=[0, 0, 1])
+    arena.worldbody.add("geom", name="mast", type="cylinder", size=[0.5, 60], pos=[0, 30, 60])
+    if mover:
+        arena.worldbody.add("body", name="bird", mocap=True, pos=[3, 15, 100]).add(
+            "geom", name="bird", type="sphere", size=[0.4])
+    aircraft = mjcf.from_path(str(models_dir() / "aircraft/aerosonde4/aerosonde4.xml"))
+    aircraft.find("joint", "root").remove()
+    arena.worldbody.attach(aircraft).add("freejoint")
+    model = mujoco.MjModel.from_xml_string(arena.to_xml_string(), arena.get_assets())
+    return Runner(FlightScenario(duration_s=duration_s), model, mujoco.MjData(model))
+
+
+@pytest.mark.parametrize("mover", [False, True])
+def test_contact_gate_changes_nothing_through_a_collision(mover):
+    """Skipping the collision stage where no contact is possible (uavsim.contact_gate) is exact: the same
+    flight into a mast (and past a mocap bird) bit for bit, contacts included, with and without the gate."""
+    runs = []
+    for gated in (True, False):
+        r = _mast_world_runner(4.0, mover)
+        assert r.contact_gate is not None
+        if mover:
+            bid = mujoco.mj_name2id(r.model, mujoco.mjtObj.mjOBJ_BODY, "bird")
+            mid = int(r.model.body_mocapid[bid])
+            r.add_pre_step(lambda rr, mid=mid: rr.data.mocap_pos.__setitem__(mid, (3.0 - 1.5 * rr.time_s, 15.0, 100.0)))
+        if not gated:
+            r.contact_gate = None
+        try:
+            r.run()
+        except (SimulationDiverged, GroundCollision):
+            pass
+        runs.append((r.log.as_dict(), list(r.contacts), r.n, int(r.model.opt.disableflags)))
+        if gated:
+            assert r.contact_gate.n_closed >= 1  # the collision stage was really skipped on the way
+    (a, ca, na, fa), (b, cb, nb, fb) = runs
+    assert ca and ca == cb and na == nb and fa == fb == 0
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_contact_gate_opens_only_near_a_geom():
+    """Clear of the mast's box, the floor and the bird's sphere: no contact possible; within reach of any: possible."""
+    from uavsim.contact_gate import contact_possible
+
+    r = _mast_world_runner(1.0, mover=True)
+    g = r.contact_gate
+    assert len(g.boxes) == 1 and len(g.planes) == 1 and len(g.mocap) == 1
+    assert 1.88 < g.radius_m < 3.0  # half the 3.76 m span, plus the offsets of the collision geoms
+
+    def possible(p):
+        return contact_possible(np.array(p, dtype=float), g.radius_m, g.boxes, g.planes, g.mocap, r.data.mocap_pos)
+
+    R = g.radius_m
+    assert not possible([0.0, 0.0, 100.0])                   # 29.5 m from the mast's face
+    assert possible([0.0, 29.5 - R + 0.01, 100.0])           # just within reach of the mast's face
+    assert not possible([0.0, 29.5 - R - 0.01, 100.0])
+    assert possible([0.5 + R - 0.01, 30.0, 119.0])           # beside the mast, below its top (z 120)
+    assert not possible([0.0, 30.0, 120.0 + R + 0.01])       # above the top
+    assert possible([500.0, 500.0, R - 0.01])                # the floor
+    assert not possible([500.0, 500.0, R + 0.01])
+    assert possible([3.0, 15.0 - 0.4 - R + 0.01, 100.0])     # the bird (0.4 m sphere at (3, 15, 100))
+    assert not possible([3.0, 15.0 - 0.4 - R - 0.01, 100.0])

@@ -34,6 +34,7 @@ import numpy as np
 from planners.command import Command
 from uavsim.aerodynamics import AeroModel
 from uavsim.airframe import Airframe, load_airframe, scene_xml_path
+from uavsim.contact_gate import ContactGate, contact_possible
 from uavsim.flight_kernel import airframe_wrench, pack_constants
 from uavsim.attitude import aviation_from_rotmat, euler_rates, quat_from_aviation, quat_to_rotmat
 from uavsim.autopilot import AircraftState, Autopilot, AutopilotConfig
@@ -172,6 +173,8 @@ class Runner:
         self._controls = np.zeros(4)
         self._wrench = airframe_wrench
         self._init_state()
+        # steps with no contact possible skip MuJoCo's collision stage (exact; uavsim.contact_gate)
+        self.contact_gate = ContactGate.build(model, data, self.body_id)
         self._prev_qpos = data.qpos[self._qadr:self._qadr + 7].copy()
         self._prev_t = 0.0
         self._prev_n = 0
@@ -474,25 +477,43 @@ class Runner:
         hooks = self._hooks
         dt = self._dt
         prev = self._prev_qpos
-        while self.n < n_end:
-            for cb in pre:
-                cb(self)
-            z = wrench(qpos, qvel, consts, controls, xf)
-            if z < zmin:
-                raise GroundCollision(self.time_s, "z_m", z, f"below min_altitude_m = {zmin} m")
-            if hooks:
-                prev[:] = qpos
-                self._prev_t = self.n * dt
-                self._prev_n = self.n
-            mj_step(model, data)
-            n = self.n = self.n + 1
-            if n * dt >= self._next_hook_t - 1e-9 * dt:
-                self._fire_hooks()
-            s = None
-            if n % ctrl_every == 0:
-                s = self._control()
-            if n % log_every == 0:
-                self._log(s if s is not None else self._state())
+        opt = model.opt
+        flags_on = int(opt.disableflags)
+        flags_off = flags_on | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        gate = self.contact_gate if flags_on != flags_off else None
+        if gate is not None:
+            possible, g_r, g_s, g_p, g_m, mocap_pos = contact_possible, gate.radius_m, gate.boxes, gate.planes, \
+                gate.mocap, data.mocap_pos
+        contacts_on = True
+        try:
+            while self.n < n_end:
+                for cb in pre:
+                    cb(self)
+                z = wrench(qpos, qvel, consts, controls, xf)
+                if z < zmin:
+                    raise GroundCollision(self.time_s, "z_m", z, f"below min_altitude_m = {zmin} m")
+                if gate is not None and possible(qpos, g_r, g_s, g_p, g_m, mocap_pos) != contacts_on:
+                    contacts_on = not contacts_on
+                    opt.disableflags = flags_on if contacts_on else flags_off
+                    if not contacts_on:
+                        self.contact_gate.n_closed += 1
+                if hooks:
+                    prev[:] = qpos
+                    self._prev_t = self.n * dt
+                    self._prev_n = self.n
+                mj_step(model, data)
+                n = self.n = self.n + 1
+                if data.time < (n - 0.5) * dt:  # MuJoCo met a bad state and reset the data: stop here
+                    self._control()  # raises SimulationDiverged with MuJoCo's warning
+                if n * dt >= self._next_hook_t - 1e-9 * dt:
+                    self._fire_hooks()
+                s = None
+                if n % ctrl_every == 0:
+                    s = self._control()
+                if n % log_every == 0:
+                    self._log(s if s is not None else self._state())
+        finally:
+            opt.disableflags = flags_on
 
     def write_csv(self, out_dir) -> "Path":
         """Write ``out_dir/trajectory.csv``; returns its path."""
