@@ -424,9 +424,12 @@ def plateau_surrogate(x: np.ndarray) -> float:
 def projection(cpu_s_per_simulated_s: float, seed: int) -> dict[str, float]:
     """Cost of one full chapter-8 optimisation of one symmetric set on two idle workers.
 
-    Upper bound: every GA design distinct (``GAConfig().max_evaluations`` x
-    50 encounters). Expected: the number of distinct 0.1-deg designs of the
-    same GA run on :func:`plateau_surrogate`.
+    Projected: every GA design distinct (``GAConfig().max_evaluations`` x 50
+    encounters). That is what the closed loop gives: its fitness is noisy at
+    the 0.1-deg scale, so the GA keeps exploring and its crossover children
+    are new designs (a full run of the mixed set flew 161 designs, all
+    distinct, in its first ~5 generations). Optimistic: the number of
+    distinct 0.1-deg designs of the same GA run on :func:`plateau_surrogate`.
     """
     full = StudyConfig()
     ga_cfg = GAConfig(population_size=full.population_size, generations=full.generations)
@@ -440,9 +443,9 @@ def projection(cpu_s_per_simulated_s: float, seed: int) -> dict[str, float]:
     per_encounter = cpu_s_per_simulated_s * full.duration_s
     return {
         "full_designs_upper_bound": ga_cfg.max_evaluations,
-        "full_designs_expected": len(seen),
-        "projected_full_optimisation_upper_s": per_encounter * ga_cfg.max_evaluations * full.n_scenarios / 2.0,
-        "projected_full_optimisation_s": per_encounter * len(seen) * full.n_scenarios / 2.0,
+        "full_designs_plateau": len(seen),
+        "projected_full_optimisation_s": per_encounter * ga_cfg.max_evaluations * full.n_scenarios / 2.0,
+        "projected_full_optimisation_plateau_s": per_encounter * len(seen) * full.n_scenarios / 2.0,
     }
 
 
@@ -554,10 +557,11 @@ def _write_tables_and_report(out: Path, cfg: StudyConfig, studies: list[dict[str
         f"wall on {cfg.workers} workers of a shared machine; {figures['cpu_s_per_encounter']:.2f} CPU s per "
         f"encounter ({figures['cpu_s_per_simulated_s']:.3f} CPU s per simulated second). Projected full "
         f"optimisation of one set (30 x 20 GA, 50 encounters of {StudyConfig().duration_s:g} s per design, two "
-        f"idle workers): {figures['projected_full_optimisation_s'] / 60:.1f} min for the "
-        f"{figures['full_designs_expected']} distinct 0.1-deg designs such a run asks for on a plateau-shaped "
-        f"test function, {figures['projected_full_optimisation_upper_s'] / 60:.1f} min if all "
-        f"{figures['full_designs_upper_bound']} designs were distinct."
+        f"idle workers): {figures['projected_full_optimisation_s'] / 60:.1f} min for "
+        f"{figures['full_designs_upper_bound']} distinct designs (the closed loop's noisy fitness keeps the GA "
+        f"exploring, so its designs do not repeat); {figures['projected_full_optimisation_plateau_s'] / 60:.1f} "
+        f"min for the {figures['full_designs_plateau']} distinct 0.1-deg designs the same GA asks for on a "
+        f"plateau-shaped test function."
     )
     rep.checks(checks)
     rep.write(out)
@@ -613,7 +617,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.cost_only:
         doc = measure_cost(args.out, seed=args.seed, workers=args.workers)
         print(json.dumps({**doc, "projected_full_optimisation_min": doc["projected_full_optimisation_s"] / 60,
-                          "projected_full_optimisation_upper_min": doc["projected_full_optimisation_upper_s"] / 60},
+                          "projected_full_optimisation_plateau_min": doc["projected_full_optimisation_plateau_s"] / 60},
                          indent=2))
         return 0
     base = QUICK if args.quick else StudyConfig()

@@ -105,10 +105,13 @@ def test_study_scenarios_are_imminent_collisions_with_valid_sensors():
 
 
 def test_projection_counts_distinct_designs():
+    """The projection flies every GA design once (the closed loop's fitness does not repeat designs);
+    the plateau figure counts the distinct 0.1-deg designs of the same GA on a plateau-shaped function."""
     p = projection(0.1, seed=0)
     assert p["full_designs_upper_bound"] == 590
-    assert 50 < p["full_designs_expected"] < 590
-    assert p["projected_full_optimisation_s"] == pytest.approx(0.1 * 24.0 * p["full_designs_expected"] * 50 / 2)
+    assert 50 < p["full_designs_plateau"] < 590
+    assert p["projected_full_optimisation_s"] == pytest.approx(0.1 * 24.0 * 590 * 50 / 2)
+    assert p["projected_full_optimisation_plateau_s"] == pytest.approx(0.1 * 24.0 * p["full_designs_plateau"] * 50 / 2)
 
 
 @pytest.mark.parametrize("kw, field", [({"n_scenarios": 0}, "n_scenarios"), ({"population_size": 4}, "population_size"),

@@ -85,7 +85,9 @@ def test_sensor_orientation_cost_measurement(tmp_path):
     assert doc["n_encounters"] == 2 and doc["cpu_s_min"] > 0
     assert doc["cpu_s_per_simulated_s"] == pytest.approx(doc["cpu_s_mean"] / 10.0)
     assert doc["projected_full_optimisation_s"] == pytest.approx(
-        doc["cpu_s_per_simulated_s"] * 24.0 * doc["full_designs_expected"] * 50 / 2)
+        doc["cpu_s_per_simulated_s"] * 24.0 * doc["full_designs_upper_bound"] * 50 / 2)
+    assert doc["projected_full_optimisation_plateau_s"] == pytest.approx(
+        doc["cpu_s_per_simulated_s"] * 24.0 * doc["full_designs_plateau"] * 50 / 2)
     assert json.loads((tmp_path / "cost.json").read_text())["n_encounters"] == 2
 
 
