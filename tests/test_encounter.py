@@ -209,3 +209,35 @@ def test_compiled_laser_pose_matches_runner_pose_floats_at():
             np.testing.assert_allclose(rays[n, 3:], R @ table[n, 3:6], atol=1e-14)
         assert laser_tick_geometry(t1 + 1.0, t0, t1, runner._prev_qpos, runner._qpos_view, table, False,
                                    e, np.zeros((0, 4)), np.zeros((0, 7)), rot, rays) == -1
+
+
+@pytest.mark.parametrize("n_lasers", [1, 2])
+def test_laser_group_hook_gives_the_generic_sensor_hooks_detections(monkeypatch, n_lasers):
+    """The laser-group fast path (compiled pose and cull, one ray per laser) delivers the detections of the
+    generic per-sensor hook (SensorPose + Rangefinder.measure), for one laser and for two: same times, truth,
+    noisy values; sensor rotations equal to rounding (1e-15: the two compose R R_mount in a different order).
+    Shape fitting is off: it amplifies rounding-level differences in the returns into different flights."""
+    import uavsim.encounter as enc
+
+    s = load_scenario(SCEN / "standard.toml")
+    d = scenario_to_dict(s)
+    d["shape_fitting"]["enabled"] = False
+    lasers = [x for x in d["sensors"] if x["preset"] == "lw20c"][-n_lasers:]
+    if n_lasers == 1:
+        lasers[0]["azimuth_deg"] = -15.0  # laser_right alone, aimed where it sees the obstacles
+    d["sensors"] = [x for x in d["sensors"] if x["preset"] != "lw20c"][:1] + lasers
+    s = scenario_from_dict(d)
+    runs = []
+    for fast in (True, False):
+        if not fast:
+            monkeypatch.setattr(enc, "_is_simple_laser", lambda sensor: False)
+        r = enc.run_encounter(s)
+        runs.append([x for x in r.detections if x.sensor_id.startswith("laser")])
+    a, b = runs
+    assert len(a) > 20 and len(a) == len(b)
+    for x, y in zip(a, b):
+        assert (x.t_s, x.sensor_id, x.truth_id) == (y.t_s, y.sensor_id, y.truth_id)
+        np.testing.assert_allclose(x.value, y.value, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(x.sensor_position_m, y.sensor_position_m, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(x.sensor_rotation, y.sensor_rotation, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(x.covariance, y.covariance)

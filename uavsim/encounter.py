@@ -337,7 +337,7 @@ class ClosedLoop:
         self.hooks: list[SensorHook] = []
         for model in self.sensors:
             self.hooks.append(SensorHook(model, world))
-        # single-ray rangefinders without latency at one rate share one hook (one pose per tick)
+        # single-ray rangefinders without latency share one hook per rate (one pose per tick; also for one laser)
         laser_groups: dict[float, list[SensorHook]] = {}
         for hook in self.hooks:
             if _is_simple_laser(hook.sensor):
@@ -347,7 +347,7 @@ class ClosedLoop:
             if id(hook) in grouped:
                 continue
             group = laser_groups.get(float(hook.sensor.config.rate_hz), []) if _is_simple_laser(hook.sensor) else []
-            if len(group) >= 2:
+            if group:
                 grouped.update(id(h) for h in group)
                 runner.add_hook("+".join(h.sensor.sensor_id for h in group), hook.sensor.config.rate_hz,
                                 self._laser_tick(group))
