@@ -67,3 +67,28 @@ def test_example_worlds_load():
     for f in files:
         w = build_world(world_xml=f, airframe=standin_airframe())
         assert len(w.obstacles) > 0
+
+
+def test_repeated_builds_share_the_assembled_xml_and_fly_identically():
+    """build_world caches the assembled MJCF by its inputs (not the compiled model): a second build of
+    the same world is a fresh MjModel/MjData from the same XML, and the same encounter flies bit for bit."""
+    import json
+    from pathlib import Path
+
+    import uavsim.world as w
+    from uavsim.encounter import run_encounter
+    from uavsim.scenario import load_scenario, scenario_from_dict, scenario_to_dict, set_path
+
+    s = load_scenario(Path(__file__).resolve().parents[1] / "experiments" / "scenarios" / "standard.toml")
+    s = scenario_from_dict(set_path(scenario_to_dict(s), "duration_s", 8.0))
+    w._ASSEMBLED.clear()
+    a = run_encounter(s, record=False)
+    assert len(w._ASSEMBLED) == 1
+    b = run_encounter(s, record=False)
+    assert len(w._ASSEMBLED) == 1  # served from the cache
+    for k in a.trajectory:
+        np.testing.assert_array_equal(a.trajectory[k], b.trajectory[k])
+    assert json.dumps(a.metrics.as_dict()) == json.dumps(b.metrics.as_dict())
+    other = scenario_from_dict(set_path(scenario_to_dict(s), "obstacles[0].position_m", [0.0, 310.0, 100.0]))
+    run_encounter(other, record=False)
+    assert len(w._ASSEMBLED) == 2  # another world, another entry

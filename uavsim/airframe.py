@@ -39,6 +39,8 @@ _SIGNS: dict[str, str] = {
 }
 
 
+_LIFT_MAX: dict[tuple, tuple[float, float]] = {}  # lift-curve maxima by (M, alpha0, CL0, CLa): ~5 ms each
+
 @dataclass(frozen=True)
 class Airframe:
     """Inert airframe description (SI units; FRD body axes for inertia/coefficients).
@@ -157,12 +159,17 @@ class Airframe:
         if "lift_max" not in self._cache:
             from uavsim.aerodynamics import lift_coefficient_static
 
-            best = (-1.0, 0.0)
-            for i in range(1, 1501):
-                a = i * (math.pi / 2) / 1500
-                cl = lift_coefficient_static(self, a)
-                if cl > best[0]:
-                    best = (cl, a)
+            k = self.coefficients
+            key = (self.stall_M, self.alpha0_rad, k["C_L_0"], k["C_L_alpha"])  # all the curve depends on
+            best = _LIFT_MAX.get(key)
+            if best is None:
+                best = (-1.0, 0.0)
+                for i in range(1, 1501):
+                    a = i * (math.pi / 2) / 1500
+                    cl = lift_coefficient_static(self, a)
+                    if cl > best[0]:
+                        best = (cl, a)
+                _LIFT_MAX[key] = best
             self._cache["lift_max"] = best
         return self._cache["lift_max"]
 

@@ -736,17 +736,23 @@ def _mover_update(world: World) -> Callable[[Runner], None]:
     return move
 
 
+_WARM: set[str] = set()  # kernels already loaded in this process
+
+
 def _warm_up_kernels(s: Scenario) -> None:
     """Load the compiled (numba) kernels of the tracker and the fitter at set-up, so that no timed
     stage of the first encounter in a process pays for loading them from the on-disk cache (or, on a
     fresh machine, for compiling them once)."""
     from sensors.tracking.kernels import warm_up as warm_tracking
 
-    warm_tracking()
-    if s.shape_fitting.enabled:
+    if not _WARM:
+        warm_tracking()
+        _WARM.add("tracking")
+    if s.shape_fitting.enabled and "fitting" not in _WARM:
         from sensors.shapes.fitting import warm_up as warm_fitting
 
         warm_fitting()
+        _WARM.add("fitting")
 
 
 def build(s: Scenario, seeds: np.random.SeedSequence | None = None, *, record: bool = True,

@@ -34,6 +34,7 @@ import functools
 import json
 import math
 import os
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -202,8 +203,11 @@ class World:
                              if self.airframe_prefix is None or n.startswith(self.airframe_prefix))
             raise ValueError(f"Mount.site = {site!r}: no such site on the airframe; must be one of {allowed}")
         sid = self.model.site(full).id
-        probe = mujoco.MjData(self.model)
-        mujoco.mj_kinematics(self.model, probe)
+        probe = self.__dict__.get("_kinematics_probe")
+        if probe is None:  # one MjData for all sites: allocating it costs ~5 ms, more than everything else here
+            probe = mujoco.MjData(self.model)
+            mujoco.mj_kinematics(self.model, probe)
+            self.__dict__["_kinematics_probe"] = probe
         bp, bR = probe.xpos[self.aircraft_body_id], probe.xmat[self.aircraft_body_id].reshape(3, 3)
         sp, sR = probe.site_xpos[sid], probe.site_xmat[sid].reshape(3, 3)
         return bR.T @ (sp - bp), bR.T @ sR
@@ -220,23 +224,9 @@ class World:
         return path
 
 
-def build_world(obstacles=(), *, airframe=None, world_xml=None, ground: bool = True,
-                initial_position_m=(0.0, 0.0, 50.0), initial_quat_wxyz=(1.0, 0.0, 0.0, 0.0),
-                timestep_s: float | None = None) -> World:
-    """Compile a world.
-
-    Args:
-        obstacles: Obstacle truths (ignored if ``world_xml`` is given).
-        airframe: path of an airframe MJCF (``models/aircraft/<name>/<name>.xml``)
-            or an mjcf RootElement; None for a world without an aircraft.
-        world_xml: a world file written by ``write_world`` (truth reloaded from it).
-        ground: add the ground plane (when built from ``obstacles``).
-        initial_position_m, initial_quat_wxyz: initial pose of the attachment frame.
-        timestep_s: MuJoCo option timestep, if given.
-    """
-    if world_xml is not None:
-        obstacles = load_obstacles(world_xml)
-    obstacles = tuple(obstacles)
+def _assemble(obstacles: tuple, airframe, world_xml, ground: bool, initial_position_m, initial_quat_wxyz,
+              timestep_s) -> tuple:
+    """The world's MJCF: (root, xml, assets, prefix, (world, mover, probe) geom groups)."""
     air = _load_airframe(airframe) if airframe is not None else None
     air_groups: set[int] = set()
     if air is not None:
@@ -277,7 +267,59 @@ def build_world(obstacles=(), *, airframe=None, world_xml=None, ground: bool = T
         frame.quat = list(initial_quat_wxyz)
         frame.add("freejoint", name="root")
         prefix = air.model + "/"
-    model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+    return root, root.to_xml_string(), root.get_assets(), prefix, (world_group, mover_group, probe_group)
+
+
+# Assembled worlds by their inputs: a study flies each scenario's world with hundreds of sensor designs,
+# and the MJCF assembly (dm_control parse, attach, to_xml_string) costs ~40 ms against ~2 ms to compile.
+# Only the XML is shared: every build compiles its own MjModel/MjData.
+_ASSEMBLED: "OrderedDict[tuple, tuple]" = OrderedDict()
+_ASSEMBLED_MAX = 64
+
+
+def _assemble_cached(obstacles: tuple, airframe, world_xml, ground, initial_position_m, initial_quat_wxyz,
+                     timestep_s) -> tuple:
+    if world_xml is not None or airframe is None or isinstance(airframe, mjcf.RootElement):
+        return _assemble(obstacles, airframe, world_xml, ground, initial_position_m, initial_quat_wxyz, timestep_s)
+    path = Path(airframe)
+    if not path.exists():
+        raise ValueError(f"build_world airframe = {str(airframe)!r}: file does not exist")
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size, obstacles, bool(ground),
+           tuple(float(v) for v in initial_position_m), tuple(float(v) for v in initial_quat_wxyz),
+           None if timestep_s is None else float(timestep_s))
+    hit = _ASSEMBLED.get(key)
+    if hit is None:
+        hit = _assemble(obstacles, airframe, None, ground, initial_position_m, initial_quat_wxyz, timestep_s)
+        _ASSEMBLED[key] = hit
+        if len(_ASSEMBLED) > _ASSEMBLED_MAX:
+            _ASSEMBLED.popitem(last=False)
+    else:
+        _ASSEMBLED.move_to_end(key)
+    return hit
+
+
+def build_world(obstacles=(), *, airframe=None, world_xml=None, ground: bool = True,
+                initial_position_m=(0.0, 0.0, 50.0), initial_quat_wxyz=(1.0, 0.0, 0.0, 0.0),
+                timestep_s: float | None = None) -> World:
+    """Compile a world.
+
+    Args:
+        obstacles: Obstacle truths (ignored if ``world_xml`` is given).
+        airframe: path of an airframe MJCF (``models/aircraft/<name>/<name>.xml``)
+            or an mjcf RootElement; None for a world without an aircraft.
+        world_xml: a world file written by ``write_world`` (truth reloaded from it).
+        ground: add the ground plane (when built from ``obstacles``).
+        initial_position_m, initial_quat_wxyz: initial pose of the attachment frame.
+        timestep_s: MuJoCo option timestep, if given.
+    """
+    if world_xml is not None:
+        obstacles = load_obstacles(world_xml)
+    obstacles = tuple(obstacles)
+    root, xml, assets, prefix, (world_group, mover_group, probe_group) = _assemble_cached(
+        obstacles, airframe, world_xml, ground, initial_position_m, initial_quat_wxyz, timestep_s)
+    air = airframe
+    model = mujoco.MjModel.from_xml_string(xml, assets)
     data = mujoco.MjData(model)
 
     n = len(obstacles)
