@@ -63,6 +63,10 @@ class GroundCollision(SimulationError):
     """The CG went below scenario.min_altitude_m or an airframe geom touched the ground."""
 
 
+def _due_order(entry: tuple) -> tuple:
+    return entry[0], entry[1]
+
+
 class _Hook:
     __slots__ = ("name", "rate_hz", "callback", "phase_s", "k", "t_next")
 
@@ -423,22 +427,26 @@ class Runner:
             ap.altitude_cmd, ap.climb_cmd, ap.airspeed_cmd, ap.bank_demand * _DEG))
 
     def _fire_hooks(self) -> None:
-        t_lim = self.time_s + 1e-9 * self._dt
+        """Call every hook whose tick fell in the last step, in (tick time, order added) order."""
+        t_lim = self.n * self._dt + 1e-9 * self._dt
         due = []
+        nxt = math.inf
         for order, h in enumerate(self._hooks):
-            while h.t_next <= t_lim:
-                due.append((h.t_next, order, h))
-                h.k += 1
-                h.t_next = h.phase_s + h.k / h.rate_hz
+            tn = h.t_next
+            if tn <= t_lim:
+                k, ph, rate = h.k, h.phase_s, h.rate_hz
+                while tn <= t_lim:
+                    due.append((tn, order, h))
+                    k += 1
+                    tn = ph + k / rate
+                h.k, h.t_next = k, tn
+            if tn < nxt:
+                nxt = tn
+        self._next_hook_t = nxt  # a hook added by a callback lowers it (add_hook)
         if len(due) > 1:
-            due.sort(key=lambda e: (e[0], e[1]))
+            due.sort(key=_due_order)
         for t_k, _, h in due:
             h.callback(t_k, self)
-        nxt = math.inf
-        for h in self._hooks:
-            if h.t_next < nxt:
-                nxt = h.t_next
-        self._next_hook_t = nxt
 
     def _start(self) -> None:
         self._started = True
