@@ -424,12 +424,13 @@ def plateau_surrogate(x: np.ndarray) -> float:
 def projection(cpu_s_per_simulated_s: float, seed: int) -> dict[str, float]:
     """Cost of one full chapter-8 optimisation of one symmetric set on two idle workers.
 
-    Projected: every GA design distinct (``GAConfig().max_evaluations`` x 50
-    encounters). That is what the closed loop gives: its fitness is noisy at
-    the 0.1-deg scale, so the GA keeps exploring and its crossover children
-    are new designs (a full run of the mixed set flew 161 designs, all
-    distinct, in its first ~5 generations). Optimistic: the number of
-    distinct 0.1-deg designs of the same GA run on :func:`plateau_surrogate`.
+    Projected (an upper bound): every GA design distinct
+    (``GAConfig().max_evaluations`` x 50 encounters). The closed loop's
+    fitness is noisy at the 0.1-deg scale, so the GA's crossover children
+    stay new designs until it converges (a run of the mixed set flew 161
+    designs, all distinct, in its first ~5 generations; the full two-laser
+    run flew 212 of 590). Optimistic: the number of distinct 0.1-deg designs
+    of the same GA run on :func:`plateau_surrogate`.
     """
     full = StudyConfig()
     ga_cfg = GAConfig(population_size=full.population_size, generations=full.generations)
@@ -492,7 +493,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, sets: tuple[str
         checks.append(Check("free angles: GA and DE start from the same population",
                             d["history"][0]["best_fitness"], f"== {g['history'][0]['best_fitness']}", "",
                             d["history"][0]["best_fitness"] == g["history"][0]["best_fitness"]))
-    checks.append(Check("one full optimisation of one set, projected on 2 idle workers",
+    checks.append(Check("one full optimisation of one set, projected on 2 idle workers (all designs distinct)",
                         figures["projected_full_optimisation_s"] / 60.0, "< 45", "min",
                         figures["projected_full_optimisation_s"] < 45 * 60))
 
@@ -557,11 +558,12 @@ def _write_tables_and_report(out: Path, cfg: StudyConfig, studies: list[dict[str
         f"wall on {cfg.workers} workers of a shared machine; {figures['cpu_s_per_encounter']:.2f} CPU s per "
         f"encounter ({figures['cpu_s_per_simulated_s']:.3f} CPU s per simulated second). Projected full "
         f"optimisation of one set (30 x 20 GA, 50 encounters of {StudyConfig().duration_s:g} s per design, two "
-        f"idle workers): {figures['projected_full_optimisation_s'] / 60:.1f} min for "
-        f"{figures['full_designs_upper_bound']} distinct designs (the closed loop's noisy fitness keeps the GA "
-        f"exploring, so its designs do not repeat); {figures['projected_full_optimisation_plateau_s'] / 60:.1f} "
-        f"min for the {figures['full_designs_plateau']} distinct 0.1-deg designs the same GA asks for on a "
-        f"plateau-shaped test function."
+        f"idle workers): at most {figures['projected_full_optimisation_s'] / 60:.1f} min, if all "
+        f"{figures['full_designs_upper_bound']} designs are distinct (they repeat once the GA converges at the "
+        f"0.1-deg scale, which the closed loop's noisy fitness delays); "
+        f"{figures['projected_full_optimisation_plateau_s'] / 60:.1f} min for the {figures['full_designs_plateau']} "
+        f"distinct 0.1-deg designs the same GA asks for on a plateau-shaped test function. This run: "
+        f"{figures['encounters_flown']} encounters, {figures['wall_s'] / 60:.1f} min wall in all."
     )
     rep.checks(checks)
     rep.write(out)

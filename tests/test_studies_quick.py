@@ -53,7 +53,7 @@ def test_sensor_orientation_tiny(tmp_path):
 
     res = run(tmp_path, quick=True, sets=("two_lasers_one_radar",), free=True, config=QUICK)
     checks = _checks(tmp_path)
-    projection = "one full optimisation of one set, projected on 2 idle workers"
+    projection = "one full optimisation of one set, projected on 2 idle workers (all designs distinct)"
     failed = [n for n, c in checks.items() if not c["passed"] and n != projection]
     assert not failed, failed
     assert projection in checks and checks[projection]["value"] > 0
