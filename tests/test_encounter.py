@@ -125,10 +125,28 @@ def test_waypoint_obstacle_closed_loop_truth():
     assert np.isfinite(r.metrics.first_detection_range_m)
 
 
+
+def _ray_may_hit(px, py, pz, dx, dy, dz, rmax, planes, spheres):
+    """Reference: whether the segment [p, p + rmax d] (d unit) crosses a plane or enters a sphere (c, r)."""
+    eps = 1e-6
+    for cx, cy, cz, nx, ny, nz in planes:
+        h0 = (px - cx) * nx + (py - cy) * ny + (pz - cz) * nz
+        h1 = h0 + rmax * (dx * nx + dy * ny + dz * nz)
+        if min(h0, h1) <= eps and max(h0, h1) >= -eps:
+            return True
+    for cx, cy, cz, r in spheres:
+        rx, ry, rz = cx - px, cy - py, cz - pz
+        tca = min(max(rx * dx + ry * dy + rz * dz, 0.0), rmax)
+        gx, gy, gz = rx - tca * dx, ry - tca * dy, rz - tca * dz
+        if gx * gx + gy * gy + gz * gz <= r * r:
+            return True
+    return False
+
+
 def test_laser_cull_never_drops_a_ray_that_hits_within_range():
     """The laser hook's bounding-sphere/plane cull is exact: every culled ray is a miss within range,
     on rays aimed near the standard encounter's obstacles (static tower, movers, ground) at random times."""
-    from uavsim.encounter import _cull_geometry, _ray_may_hit, build
+    from uavsim.encounter import _cull_geometry, build
 
     s = load_scenario(SCEN / "standard.toml")
     world, runner, _, _ = build(s, record=False)
@@ -155,8 +173,9 @@ def test_laser_cull_never_drops_a_ray_that_hits_within_range():
 
 
 def test_compiled_laser_cull_matches_the_python_reference():
-    """uavsim.laser_kernel.segment_may_hit gives _ray_may_hit's verdict on every ray, movers included."""
-    from uavsim.encounter import _cull_geometry, _ray_may_hit, build
+    """uavsim.laser_kernel.segment_may_hit gives the plain-Python segment test's verdict on every ray,
+    movers included."""
+    from uavsim.encounter import _cull_geometry, build
     from uavsim.laser_kernel import segment_may_hit
 
     s = load_scenario(SCEN / "standard.toml")

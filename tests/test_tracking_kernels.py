@@ -67,6 +67,8 @@ def test_mucm_world_kernel_equals_array_conversion():
         sr, sa, se = rng.uniform(0.01, 1), rng.uniform(1e-3, 0.1), rng.uniform(1e-3, 0.1)
         z, R = kernels.mucm_world(r, az, el, sr, sa, se, pos, rot)
         zs, Rs = mucm(r, az, el, sr, sa, se)
+        assert z.shape == (3,) and R.shape == (3, 3)
+        assert np.all(np.linalg.eigvalsh(0.5 * (R + R.T)) > 0.0)  # a covariance: symmetric positive definite
         _close(z, pos + rot @ zs)
         _close(R, rot @ Rs @ rot.T, 1e-11)
         d = Detection(0.0, "r", Frame.SPHERICAL, np.array([r, az, el]), np.diag([sr, sa, se]) ** 2,

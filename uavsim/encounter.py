@@ -98,12 +98,11 @@ def _is_simple_laser(sensor: Any) -> bool:
     return isinstance(sensor, Rangefinder) and sensor._local is None and sensor.config.latency_s == 0.0
 
 
-_CULL_EPS_M = CULL_EPS_M  # a ray within this of a bounding sphere or a plane is cast
 _CULL_MAX_SPHERES = 1024  # above this many geoms the laser rays go straight to the ray cast
 
 
 def _cull_geometry(world: World) -> tuple[bool, list, list, list | None]:
-    """What a laser ray can hit, for the exact cull of ``_ray_may_hit``.
+    """What a laser ray can hit, for the exact cull of ``uavsim.laser_kernel.segment_may_hit``.
 
     (cull possible, planes [(c, n)], static bounding spheres [(c, r + eps)],
     linear movers [(a, v, r + eps)] or None). The geoms are those the
@@ -127,32 +126,13 @@ def _cull_geometry(world: World) -> tuple[bool, list, list, list | None]:
         elif int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_HFIELD) or not model.geom_rbound[g] > 0:
             return False, [], [], None
         else:
-            spheres.append(c + (float(model.geom_rbound[g]) + _CULL_EPS_M,))
+            spheres.append(c + (float(model.geom_rbound[g]) + CULL_EPS_M,))
     if rc.n_movers and (rc.static_geomgroup is None or rc._mv_lin is None):
         return False, [], [], None
-    movers = [r[5:] + (r[4] + _CULL_EPS_M,) for r in rc._mv_lin] if rc.n_movers else None
+    movers = [r[5:] + (r[4] + CULL_EPS_M,) for r in rc._mv_lin] if rc.n_movers else None
     if len(spheres) + (len(movers) if movers else 0) > _CULL_MAX_SPHERES:
         return False, [], [], None  # very many geoms: the cull loop would cost more than mj_ray's own culling
     return True, planes, spheres, movers
-
-
-def _ray_may_hit(px: float, py: float, pz: float, dx: float, dy: float, dz: float, rmax: float,
-                 planes: list, spheres: list) -> bool:
-    """Whether the segment [p, p + rmax d] (d unit) crosses a plane or enters a sphere (c, r)."""
-    eps = _CULL_EPS_M
-    for cx, cy, cz, nx, ny, nz in planes:
-        h0 = (px - cx) * nx + (py - cy) * ny + (pz - cz) * nz
-        h1 = h0 + rmax * (dx * nx + dy * ny + dz * nz)
-        if min(h0, h1) <= eps and max(h0, h1) >= -eps:
-            return True
-    for cx, cy, cz, r in spheres:
-        rx, ry, rz = cx - px, cy - py, cz - pz
-        tca = rx * dx + ry * dy + rz * dz
-        s = 0.0 if tca < 0.0 else (rmax if tca > rmax else tca)
-        gx, gy, gz = rx - s * dx, ry - s * dy, rz - s * dz
-        if gx * gx + gy * gy + gz * gz <= r * r:
-            return True
-    return False
 
 
 _RANGE_FRAMES = (Frame.SPHERICAL,)

@@ -8,7 +8,7 @@ decides whether to cast at all:
    position linear, orientation by slerp (the same interpolation as
    ``uavsim.runner.Runner.pose_floats_at``);
 2. each laser's origin p = x + R o and unit boresight d = R b;
-3. the exact cull of ``uavsim.encounter._ray_may_hit``: the segment
+3. the exact cull: the segment
    [p, p + r_max d] crosses a plane or enters a bounding sphere (static
    spheres, and straight-line movers' spheres at time t). mj_ray culls by
    the same geom bounding spheres, so a culled ray is a miss.
