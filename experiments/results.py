@@ -3,6 +3,7 @@
 Shape (flight-core issue)::
 
     {"experiment": str,
+     "provenance": {"uavsim", "git_commit", "packages", "platform", "fast_paths", "config_hash", "seed"},
      "inputs": {... including "seed" and "versions"},
      "figures": {name: number | list | dict},
      "checks": [{"name": str, "value": number, "target": str, "unit": str, "passed": bool}]}
@@ -12,24 +13,13 @@ from __future__ import annotations
 
 import json
 import math
-import platform
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-_PACKAGES = ("uavsim", "mujoco", "dm-control", "numpy", "scipy", "filterpy", "trimesh", "meshcat")
-
-
-def package_versions() -> dict[str, str]:
-    """Installed versions of the packages a result depends on (and Python's)."""
-    versions = {"python": platform.python_version()}
-    for name in _PACKAGES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = "not installed"
-    return versions
+from uavsim.info import jsonable as _jsonable
+from uavsim.info import package_versions, provenance
+from uavsim.scenario import config_hash
 
 
 @dataclass(frozen=True)
@@ -53,19 +43,6 @@ class Check:
         }
 
 
-def _jsonable(obj: Any) -> Any:
-    """Convert numpy scalars/arrays and tuples so json can write them."""
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if hasattr(obj, "tolist"):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return str(obj)
-    return obj
-
-
 def write_results(
     out_dir: str | Path,
     experiment: str,
@@ -75,21 +52,25 @@ def write_results(
 ) -> Path:
     """Write ``out_dir/results.json`` and return its path.
 
-    ``inputs`` must hold the seed (``"seed"``); package versions are added.
+    ``inputs`` must hold the seed (``"seed"``); package versions are added, and the provenance
+    (``uavsim.info.provenance``: versions, project version and git commit, fast paths, the hash of
+    the inputs and the seed).
     """
     if "seed" not in inputs:
         raise ValueError("write_results: inputs must contain 'seed'")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    inputs_doc = _jsonable({**inputs, "versions": package_versions()})
     doc = {
         "experiment": experiment,
-        "inputs": _jsonable({**inputs, "versions": package_versions()}),
+        "provenance": provenance(config_hash(_jsonable(inputs)), inputs["seed"]),
+        "inputs": inputs_doc,
         "figures": _jsonable(figures),
         "checks": [c.as_dict() for c in checks],
     }
     path = out / "results.json"
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
+    tmp.write_text(json.dumps(_jsonable(doc), indent=2, sort_keys=False, allow_nan=False) + "\n")
     tmp.replace(path)
     return path
 

@@ -35,12 +35,15 @@ A miss is reported as distance ``inf`` and geom id -1.
 from __future__ import annotations
 
 import math
+import sys
 from contextlib import contextmanager
 from typing import Callable
 
 import mujoco
 import numba
 import numpy as np
+
+from uavsim import fastpath
 
 __all__ = ["RayCaster", "group_mask"]
 
@@ -505,3 +508,19 @@ class RayCaster:
         """
         dist, pts = self.nearest_points(origin, [int(geom_id)], t_s, distmax_m)
         return float(dist[0]), pts[0].copy()
+
+
+def _probe():
+    """Hold two movers at t and restore them."""
+    k = sys.modules[__name__]
+    xp, xi = np.arange(6.0).reshape(2, 3), np.arange(6.0, 12.0).reshape(2, 3)
+    S = np.zeros((2, 2, 3))
+    AVO = np.array([[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]], [[0.5, -1.0, 0.0], [2.0, 0.0, 1.0]],
+                    [[0.1, 0.2, 0.3], [0.0, 0.0, -0.4]]])
+    k.hold_kernel(xp, xi, S, AVO, 1.7)
+    held = (xp.copy(), xi.copy(), S.copy())
+    k.restore_kernel(xp, xi, S)
+    return held, xp, xi
+
+
+FAST = fastpath.kernel_family("raycast", "moving obstacles placed for compiled ray casts", [__name__], _probe)

@@ -81,9 +81,39 @@ def test_compiled_update_equals_the_reference_with_waypoints_and_meshes():
     assert n_det > 0
 
 
-def test_the_c_calls_agree_with_the_bindings():
-    assert mjc.available()   # MuJoCo 4.0 here: the compiled calls are used
-    assert mjc._self_check()
+_HEADER = """
+MJAPI mjtNum mj_geomDistance(const mjModel* m, mjData* d, int geom1, int geom2, mjtNum distmax,
+                             mjtNum fromto[6]);
+MJAPI void mj_multiRay(const mjModel* m, mjData* d, const mjtNum pnt[3], const mjtNum* vec,
+                       const mjtByte* geomgroup, mjtBool flg_static, int bodyexclude,
+                       int* geomid, mjtNum* dist, mjtNum* normal, int nray, mjtNum cutoff);
+"""
+
+
+def test_the_c_calls_are_decided_by_their_self_check_not_the_version():
+    """On whatever MuJoCo is installed: the fast path is on exactly when its self-check passes, and
+    when it is on, a probe through the C functions equals the bindings."""
+    reason = mjc._check()
+    assert mjc.available() == (reason is None) or mjc.FAST.state == "off: turned off by UAVSIM_NO_FASTPATH"
+    if mjc.available():
+        assert mjc._self_check()
+    else:
+        assert mjc.FAST.state.startswith("off: ")
+
+
+def test_the_header_check_reads_the_declared_signatures(tmp_path, monkeypatch):
+    for name, want in mjc.SIGNATURES.items():
+        assert mjc.declared_signature(_HEADER, name) == want
+    assert mjc.declared_signature(_HEADER, "mj_ray") is None
+    changed = _HEADER.replace("int nray, mjtNum cutoff", "int nray, mjtNum cutoff, int flags")
+    assert mjc.declared_signature(changed, "mj_multiRay") != mjc.SIGNATURES["mj_multiRay"]
+    header = tmp_path / "mujoco.h"
+    header.write_text(changed)
+    monkeypatch.setattr(mjc, "header_path", lambda: str(header))
+    reason = mjc._check()
+    assert reason is not None and "mj_multiRay" in reason and "declares" in reason
+    monkeypatch.setattr(mjc, "header_path", lambda: str(tmp_path / "missing.h"))
+    assert "cannot be confirmed" in mjc._check()
 
 
 def test_compiled_update_restores_the_movers_and_the_probe():

@@ -1,4 +1,6 @@
-"""experiments.shape_fitting --quick: outputs, verdicts consistent with the trials, the verdicts themselves."""
+"""experiments.shape_fitting --quick: outputs, verdicts consistent with the trials, the verdicts themselves.
+
+Slow (a whole study): run by ``python -m pytest -m slow``; the fitter itself is tested in test_fitting.py."""
 
 import csv
 import math
@@ -8,6 +10,8 @@ import pytest
 
 from experiments.results import read_results
 from experiments.shape_fitting import run
+
+pytestmark = pytest.mark.slow   # the fixture runs the whole --quick study (~20-60 s): CI's second step
 
 FRONTAL = "frontal: fraction of trials with coverage >= 0.95 and volume <= 2x true"
 

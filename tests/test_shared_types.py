@@ -26,8 +26,12 @@ def test_results_json_has_the_documented_shape(tmp_path):
     path = write_results(tmp_path, "demo", {"seed": 3}, {"rmse_m": np.float64(0.5)},
                          [Check("rmse", 0.5, "<= 1", "m", True)])
     doc = read_results(tmp_path)
-    assert set(doc) == {"experiment", "inputs", "figures", "checks"}
+    assert set(doc) == {"experiment", "provenance", "inputs", "figures", "checks"}
     assert doc["inputs"]["seed"] == 3 and "mujoco" in doc["inputs"]["versions"]
+    import mujoco
+
+    prov = doc["provenance"]
+    assert prov["packages"]["mujoco"] == mujoco.__version__ and prov["seed"] == 3 and len(prov["config_hash"]) == 16
     assert doc["checks"][0] == {"name": "rmse", "value": 0.5, "target": "<= 1", "unit": "m", "passed": True}
     assert json.loads(path.read_text())["figures"]["rmse_m"] == 0.5
     with pytest.raises(ValueError, match="seed"):

@@ -64,30 +64,39 @@ def test_torn_last_line_is_dropped_and_rerun(tmp_path):
 
 
 _SCRIPT = """
-import sys
-from uavsim.sweep import grid_runs, run_sweep
-runs = grid_runs([{"name": "demo", "seed": 7, "steps": 2000, "sleep_s": 0.15}], {"x": list(range(10))})
-run_sweep(runs, "uavsim.sweep:demo_run", sys.argv[1], backend="serial", progress=False)
+import sys, time
+from uavsim.sweep import demo_run, grid_runs, run_sweep
+
+def stalls_after_three(config, seeds):   # the 4th run never finishes: the sweep is killed in it
+    if config["x"] >= 3:
+        time.sleep(3600)
+    return demo_run(config, seeds)
+
+runs = grid_runs([{"name": "demo", "seed": 7, "steps": 2000}], {"x": list(range(10))})
+run_sweep(runs, stalls_after_three, sys.argv[1], backend="serial", progress=False)
 """
 
 
 def test_killed_sweep_resumes_without_redoing_finished_runs(tmp_path):
+    """SIGKILL while the 4th run is in progress (deterministic: the run function stalls there), then
+    resume on 2 workers: the 3 finished runs are kept, the other 7 run once, results as a fresh sweep."""
     out = tmp_path / "k.jsonl"
     proc = subprocess.Popen([sys.executable, "-c", _SCRIPT, str(out)], start_new_session=True)
     try:
-        deadline = time.time() + 60
-        while time.time() < deadline:
-            if out.exists() and len(out.read_bytes().splitlines()) >= 3:
+        deadline = time.time() + 120
+        while time.time() < deadline and proc.poll() is None:
+            if out.exists() and out.read_bytes().count(b"\n") >= 3:
                 break
             time.sleep(0.02)
+        assert proc.poll() is None, "the sweep ended by itself"
         os.killpg(proc.pid, signal.SIGKILL)
     finally:
         proc.wait()
     k = len(read_results(out))
-    assert 3 <= k < 10, "the sweep must be killed midway"
-    runs = grid_runs([{"name": "demo", "seed": 7, "steps": 2000, "sleep_s": 0.15}], {"x": list(range(10))})
+    assert k == 3
+    runs = grid_runs([{"name": "demo", "seed": 7, "steps": 2000}], {"x": list(range(10))})
     s = run_sweep(runs, "uavsim.sweep:demo_run", out, backend="process", workers=2, progress=False)
-    assert s.already_done == k and s.executed == 10 - k
+    assert s.already_done == 3 and s.executed == 7
     lines = out.read_text().splitlines()
     keys = [json.loads(x)["key"] for x in lines]
     assert len(lines) == 10 and len(set(keys)) == 10  # no run written twice

@@ -73,6 +73,17 @@ def _demo(parser: argparse.ArgumentParser):
     return run
 
 
+@subcommand("info", "print the versions, the numba cache and each compiled fast path's state (runs their self-checks)")
+def _info(parser: argparse.ArgumentParser):
+    def run(args: argparse.Namespace) -> int:
+        from uavsim.info import report
+
+        print(report())
+        return 0
+
+    return run
+
+
 from uavsim.cli_encounter import RUN_HELP, SWEEP_HELP, configure_run, configure_sweep  # noqa: E402
 
 subcommand("run", RUN_HELP)(configure_run)

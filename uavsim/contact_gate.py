@@ -22,10 +22,13 @@ explicit contact pairs, height fields, or collidable geoms on other moving
 from __future__ import annotations
 
 import math
+import sys
 
 import mujoco
 import numba
 import numpy as np
+
+from uavsim import fastpath
 
 _EPS_M = 1e-6
 
@@ -118,3 +121,18 @@ def contact_possible(qpos: np.ndarray, radius: float, boxes: np.ndarray, planes:
         if dx * dx + dy * dy + dz * dz <= r * r:
             return True
     return False
+
+
+def _probe():
+    """The gate's answer near and away from a plane, a rotated box and a mocap sphere."""
+    k = sys.modules[__name__]
+    box = np.array([[5.0, 0.0, 50.0, 0.8, -0.6, 0.0, 0.6, 0.8, 0.0, 0.0, 0.0, 1.0, 1.0, 2.0, 3.0, 0.1]])
+    plane = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]])
+    mocap, mocap_pos = np.array([[1.0, 0.5]]), np.array([[0.0, 0.0, 0.0], [0.0, 8.0, 50.0]])
+    return np.array([k.contact_possible(np.array([x, y, z, 1.0, 0.0, 0.0, 0.0]), 1.9, box, plane, mocap, mocap_pos)
+                     for x, y, z in ((0.0, 0.0, 1.0), (0.0, 0.0, 50.0), (3.2, 0.0, 50.0), (0.0, 5.7, 50.0),
+                                     (-20.0, 0.0, 50.0))])
+
+
+FAST = fastpath.kernel_family("contact_gate", "the test that skips MuJoCo's collision stage where no contact is "
+                              "possible", [__name__], _probe)

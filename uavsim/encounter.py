@@ -83,7 +83,9 @@ from uavsim.airframe import airframe_xml_path  # noqa: E402
 from uavsim.metrics import ObstacleTruth, RunMetrics, compute_metrics  # noqa: E402
 from uavsim.obstacles import Obstacle, Shape  # noqa: E402
 from uavsim.runner import Runner, SimulationError  # noqa: E402
-from uavsim.scenario import Scenario, initial_course_rad, scenario_from_dict, seed_sequence  # noqa: E402
+from uavsim.info import jsonable, provenance  # noqa: E402
+from uavsim.scenario import (Scenario, config_hash, initial_course_rad, scenario_from_dict,  # noqa: E402
+                             scenario_to_dict, seed_sequence)
 from uavsim.scenario_flight import FlightScenario  # noqa: E402
 from uavsim.laser_kernel import CULL_EPS_M, laser_tick_geometry  # noqa: E402
 from uavsim.world import World, build_world  # noqa: E402
@@ -846,8 +848,7 @@ def write_outputs(result: EncounterResult, out_dir: str | Path) -> list[Path]:
     doc = {"scenario": result.scenario.name, "seed": result.scenario.seed, "verdict": result.metrics.verdict(),
            "terminated": result.terminated, "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
            "real_time_factor": result.real_time_factor, "n_detections": result.n_detections,
-           "n_tracks": result.n_tracks, "metrics": result.metrics.as_dict(), "timing_s": result.timing_s}
-    from experiments.results import _jsonable
-
-    met.write_text(json.dumps(_jsonable(doc), indent=2) + "\n")
+           "n_tracks": result.n_tracks, "metrics": result.metrics.as_dict(), "timing_s": result.timing_s,
+           "provenance": provenance(config_hash(scenario_to_dict(result.scenario)), result.scenario.seed)}
+    met.write_text(json.dumps(jsonable(doc), indent=2, allow_nan=False) + "\n")
     return [traj, det, trk, met]

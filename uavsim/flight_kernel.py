@@ -20,9 +20,12 @@ Layout of ``consts`` (``pack_constants``): the 39 entries of
 from __future__ import annotations
 
 import math
+import sys
 
 import numba
 import numpy as np
+
+from uavsim import fastpath
 
 _EXP_MAX = 700.0
 N_AERO = 39
@@ -116,3 +119,21 @@ def airframe_wrench(qpos: np.ndarray, qvel: np.ndarray, c: np.ndarray, controls:
     xfrc[4] = R3 * Mx + R4 * My + R5 * Mz
     xfrc[5] = R6 * Mx + R7 * My + R8 * Mz
     return qpos[2]
+
+
+def _probe():
+    """The wrench in a banked, sideslipping, pitching state (self-check: compiled and as Python)."""
+    k = sys.modules[__name__]
+    c = 0.05 + 0.01 * np.arange(N_CONSTS, dtype=np.float64)
+    c[0], c[1], c[2], c[3], c[4], c[5] = 1.2, 0.93, 3.76, 0.25, 50.0, 0.47   # rho, S, b, c, M, alpha0
+    c[N_AERO:N_AERO + 3] = (1.0, -2.0, 0.3)
+    q = np.array([0.97, 0.12, 0.05, 0.2])
+    q /= np.linalg.norm(q)
+    qpos = np.array([10.0, 20.0, 100.0, *q])
+    qvel = np.array([14.0, 3.0, -1.0, 0.2, -0.1, 0.3])
+    xfrc = np.zeros(6)
+    z = k.airframe_wrench(qpos, qvel, c, np.array([-0.05, 0.02, 0.01, 0.6]), xfrc)
+    return z, xfrc
+
+
+FAST = fastpath.kernel_family("flight", "the per-step airframe wrench (aerodynamics and thrust)", [__name__], _probe)

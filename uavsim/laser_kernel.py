@@ -21,9 +21,12 @@ checks it against the Python reference on random rays.
 from __future__ import annotations
 
 import math
+import sys
 
 import numba
 import numpy as np
+
+from uavsim import fastpath
 
 CULL_EPS_M = 1e-6  # a ray within this of a bounding sphere or a plane is cast
 
@@ -106,3 +109,20 @@ def segment_may_hit(px: float, py: float, pz: float, dx: float, dy: float, dz: f
         if gx * gx + gy * gy + gz * gz <= r * r:
             return True
     return False
+
+
+def _probe():
+    """Two lasers between two poses, culled against a plane, a sphere and a mover."""
+    k = sys.modules[__name__]
+    qa = np.array([0.0, 0.0, 100.0, 1.0, 0.0, 0.0, 0.0])
+    qb = np.array([0.3, 0.1, 100.05, 0.995, 0.0, 0.0, 0.0998])
+    lasers = np.array([[0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.1, 50.0], [0.5, 0.1, 0.0, 0.0, 0.6, -0.8, 0.1, 50.0]])
+    planes = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 1.0]])
+    spheres = np.array([[30.0, 2.0, 100.0, 3.0]])
+    movers = np.array([[40.0, -5.0, 99.0, 0.0, 2.0, 0.0, 1.5]])
+    rot, rays = np.zeros(9), np.zeros((2, 6))
+    mask = k.laser_tick_geometry(0.01, 0.0, 0.02, qa, qb, lasers, True, planes, spheres, movers, rot, rays)
+    return mask, rot, rays
+
+
+FAST = fastpath.kernel_family("laser", "the laser tick's pose interpolation, rays and cull", [__name__], _probe)

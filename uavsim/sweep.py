@@ -29,12 +29,14 @@ import os
 import sys
 import time
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from uavsim.info import provenance, versions_differ
 from uavsim.scenario import ScenarioError, canonical_json, config_hash, seed_sequence_for, set_path
 
 class BackendUnavailable(RuntimeError):
@@ -212,14 +214,34 @@ def resolve_run_fn(spec: str | RunFn) -> RunFn:
     return fn  # type: ignore[return-value]
 
 
-def execute_run(run_fn: str | RunFn, config: dict[str, Any]) -> tuple[str, dict[str, Any], float]:
-    """Run one config (in whatever process): (key, result, wall seconds)."""
+def execute_run(run_fn: str | RunFn, config: dict[str, Any]) -> tuple[str, dict[str, Any], float, dict[str, Any]]:
+    """Run one config (in whatever process): (key, result, wall seconds, provenance)."""
     fn = resolve_run_fn(run_fn)
     t0 = time.perf_counter()
     result = fn(config, run_seed_sequence(config))
     # Round trip through JSON so every backend returns exactly what is stored.
     result = json.loads(json.dumps(result, sort_keys=True, allow_nan=True))
-    return config_hash(config), result, time.perf_counter() - t0
+    key = config_hash(config)
+    return key, result, time.perf_counter() - t0, provenance(key, config.get("seed"))
+
+
+class VersionsChangedWarning(UserWarning):
+    """A sweep resumed under other package versions than the records already in its file."""
+
+
+def warn_if_versions_changed(done: dict[str, dict[str, Any]], path: str | Path) -> list[str]:
+    """Warn (once) if records of ``done`` were made with other versions than this process has;
+    returns the differences (each record keeps its own provenance)."""
+    here = provenance()
+    diffs: set[str] = set()
+    for rec in done.values():
+        diffs.update(versions_differ(rec.get("provenance"), here))
+    if diffs:
+        warnings.warn(f"{path}: resuming a sweep whose finished records were made with other versions "
+                      f"({'; '.join(sorted(diffs))}); each record keeps the versions that made it "
+                      f"(its 'provenance'), so results are not bit-identical across them",
+                      VersionsChangedWarning, stacklevel=3)
+    return sorted(diffs)
 
 
 @dataclass(frozen=True)
@@ -243,7 +265,8 @@ def run_sweep(
 ) -> SweepSummary:
     """Run every not-yet-finished run, appending each result as it finishes.
 
-    Record per line: ``{"key", "label", "result", "wall_s"}``. ``backend``
+    Record per line: ``{"key", "label", "result", "wall_s", "provenance"}`` (provenance:
+    ``uavsim.info.provenance``, versions and fast paths of the process that ran it). ``backend``
     is ``process`` (a local pool, ``workers`` processes, default
     ``os.cpu_count()``, 'spawn' context), ``serial`` (this process) or
     ``ray`` (``ray.init(address=address)``; needs ``pip install 'uavsim[ray]'``).
@@ -254,13 +277,14 @@ def run_sweep(
         raise ValueError(f"run_sweep.workers = {workers!r}: must be >= 1")
     out = Path(out_path)
     done = read_results(out, repair=True)
+    warn_if_versions_changed(done, out)
     todo = [r for r in runs if r.key not in done]
     labels = {r.key: r.label for r in runs}
     bar = Progress(len(runs), len(runs) - len(todo), enabled=progress)
     app = _Appender(out)
 
-    def record(key: str, result: dict[str, Any], wall: float) -> None:
-        app.write({"key": key, "label": labels[key], "result": result, "wall_s": wall})
+    def record(key: str, result: dict[str, Any], wall: float, prov: dict[str, Any]) -> None:
+        app.write({"key": key, "label": labels[key], "result": result, "wall_s": wall, "provenance": prov})
         bar.update()
 
     try:
@@ -284,7 +308,7 @@ def run_sweep(
 
 
 def _run_ray(todo: Sequence[RunSpec], run_fn: str | RunFn, address: str | None, workers: int | None,
-             record: Callable[[str, dict[str, Any], float], None]) -> None:
+             record: Callable[[str, dict[str, Any], float, dict[str, Any]], None]) -> None:
     try:
         import ray  # optional extra, imported only when asked for
     except ImportError as exc:

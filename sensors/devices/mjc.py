@@ -6,9 +6,13 @@ bindings use, through their addresses (passed in as integers, so the
 compiled code stays cacheable), on the model and data the bindings wrap
 (``MjModel._address``, ``MjData._address``). Same C calls, same results.
 
-``available()`` is False (and callers use the bindings) unless the library
-is found, its version is one whose signatures are written here, and a
-probe call agrees with the bindings.
+``available()`` is False (and callers use the bindings, with one
+``FastPathWarning`` saying why) unless the self-check of the fast path
+``mujoco_c_calls`` (``uavsim.fastpath``) passes on the installed MuJoCo: the
+library is found, the installed header ``include/mujoco/mujoco.h`` declares
+both functions with exactly the signatures the intrinsics below are written
+for (whatever the version number), ``mjtNum`` is double, and a probe call
+through those signatures agrees with the bindings.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+import re
 
 import mujoco
 import numpy as np
@@ -23,14 +28,17 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
+from uavsim import fastpath
+
 __all__ = ["available", "addresses", "geom_distance", "multi_ray"]
 
-# the signatures below are MuJoCo 3.x / 4.0's (include/mujoco/mujoco.h):
-#   mjtNum mj_geomDistance(const mjModel*, mjData*, int geom1, int geom2, mjtNum distmax, mjtNum fromto[6]);
-#   void mj_multiRay(const mjModel*, mjData*, const mjtNum pnt[3], const mjtNum* vec, const mjtByte* geomgroup,
-#                    mjtBool flg_static, int bodyexclude, int* geomid, mjtNum* dist, mjtNum* normal, int nray,
-#                    mjtNum cutoff);
-_VERSIONS = ("4.0.",)
+# the declarations the intrinsics are written for (MuJoCo 3.x-4.x, include/mujoco/mujoco.h), as
+# parameter types; the self-check reads them from the installed header.
+SIGNATURES = {
+    "mj_geomDistance": ("mjtNum", ("const mjModel*", "mjData*", "int", "int", "mjtNum", "mjtNum[6]")),
+    "mj_multiRay": ("void", ("const mjModel*", "mjData*", "const mjtNum[3]", "const mjtNum*", "const mjtByte*",
+                             "mjtBool", "int", "int*", "mjtNum*", "mjtNum*", "int", "mjtNum")),
+}
 _I8P = ir.IntType(8).as_pointer()
 _I32 = ir.IntType(32)
 _F64 = ir.DoubleType()
@@ -81,7 +89,6 @@ def multi_ray(typingctx, fn, m, d, pnt, vec, geomgroup, bodyexclude, geomid, dis
 
 
 _ADDR: tuple[int, int] | None = None
-_CHECKED: bool | None = None
 
 
 def addresses() -> tuple[int, int]:
@@ -96,18 +103,54 @@ def addresses() -> tuple[int, int]:
 
 
 def available() -> bool:
-    """Whether the compiled calls may be used (checked once per process against the bindings)."""
-    global _CHECKED
-    if _CHECKED is None:
-        _CHECKED = False
-        if os.environ.get("UAVSIM_NO_MJC") or not mujoco.__version__.startswith(_VERSIONS):
-            return False
-        try:
-            addresses()
-            _CHECKED = _self_check()
-        except (OSError, IndexError, AttributeError):
-            _CHECKED = False
-    return _CHECKED
+    """Whether the compiled calls may be used (the self-check, once per process)."""
+    return FAST.is_on()
+
+
+def header_path() -> str:
+    return os.path.join(os.path.dirname(mujoco.__file__), "include", "mujoco", "mujoco.h")
+
+
+def declared_signature(header_text: str, name: str) -> tuple[str, tuple[str, ...]] | None:
+    """(return type, parameter types) of ``MJAPI ret name(...)`` in a MuJoCo header, names dropped
+    (``const mjtNum pnt[3]`` -> ``const mjtNum[3]``); None if not declared."""
+    m = re.search(r"MJAPI\s+([^;(]*?)\b" + re.escape(name) + r"\s*\(([^)]*)\)\s*;", header_text)
+    if m is None:
+        return None
+    ret = " ".join(m.group(1).split())
+    params = []
+    for raw in m.group(2).split(","):
+        p = " ".join(raw.replace("*", " * ").split())
+        dims = "".join(re.findall(r"\[\s*\w*\s*\]", p)).replace(" ", "")
+        p = re.sub(r"\[[^]]*\]", "", p).strip()
+        words = p.split(" ")
+        if len(words) > 1 and re.fullmatch(r"[A-Za-z_]\w*", words[-1]) and words[-1] not in ("const",):
+            words = words[:-1]   # the parameter's name
+        params.append(" ".join(words).replace(" *", "*") + dims)
+    return ret, tuple(params)
+
+
+def _check() -> str | None:
+    """None if the compiled C calls are safe and agree with the bindings here, else why not."""
+    libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
+    if not libs:
+        return f"no libmujoco.so* beside the bindings in {os.path.dirname(mujoco.__file__)}"
+    try:
+        text = open(header_path(), encoding="utf-8", errors="replace").read()
+    except OSError:
+        return f"MuJoCo {mujoco.__version__}'s header {header_path()} is not installed: the C signatures cannot be confirmed"
+    for name, want in SIGNATURES.items():
+        got = declared_signature(text, name)
+        if got != want:
+            return (f"MuJoCo {mujoco.__version__} declares {name} as {got!r}, not the {want!r} the compiled "
+                    f"calls are written for")
+    m = mujoco.MjModel.from_xml_string("<mujoco/>")
+    if mujoco.MjData(m).qpos.dtype != np.float64:
+        return "this MuJoCo's mjtNum is not double"
+    addresses()
+    if not _self_check():
+        return f"a probe call through the C functions of MuJoCo {mujoco.__version__} disagrees with the bindings"
+    return None
 
 
 def _self_check() -> bool:
@@ -133,3 +176,8 @@ def _self_check() -> bool:
     mujoco.mj_multiRay(m, d, pnt, vec, gg, 1, -1, gid_b, dist_b, None, 2, mujoco.mjMAXVAL)
     return bool(r == r_b and np.array_equal(ft, ft_b) and np.array_equal(gid, gid_b) and np.array_equal(dist, dist_b)
                 and gid_b[0] == 0 and np.isfinite(r_b))
+
+
+FAST = fastpath.register(
+    "mujoco_c_calls", "MuJoCo's mj_geomDistance and mj_multiRay called from the radar's compiled update",
+    "the same functions through the Python bindings", _check, lazy=True)

@@ -51,6 +51,7 @@ still blocks the line of sight).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -63,6 +64,7 @@ from sensors.devices import radar_kernels as _k
 from sensors.devices.base import RangeSensorConfig, check_positive, fast_detections
 from sensors.devices.noise import require_rng
 from sensors.frames import SensorPose, direction_from_angles
+from uavsim import fastpath
 
 __all__ = ["RadarConfig", "Radar"]
 
@@ -361,6 +363,11 @@ class Radar:
         (sensors.devices.radar_kernels), with MuJoCo's C functions called from the kernel
         (``compiled_calls``) or through the bindings between kernels; the same results as
         ``measure_reference`` (the same random draws, geometry to rounding)."""
+        if _FAST.state != "on":
+            if _FAST.state is None:
+                self._self_check(t_s, pose, world)
+            if _FAST.state != "on" and _FAST.state != "checking":
+                return self.measure_reference(t_s, pose, world)
         fz = self._fused
         if fz is None or fz[0] is not world:
             if self._bufs is None or self._bufs[0] is not world:
@@ -470,6 +477,33 @@ class Radar:
         else:
             rr = None
         return _detections(t, cfg.name, vals, self._cov, pose.position_m, R, rr, truth.tolist())
+
+    def _self_check(self, t_s: float, pose: SensorPose, world) -> None:
+        """The fast path's self-check (``uavsim.fastpath``), on this process's first radar update that
+        sees something: a noise-free copy of this radar measures the same world, pose and time with
+        ``measure`` and with ``measure_reference``; they must agree (obstacles, order, values to
+        1e-12). Updates that see nothing leave the question open (at most ``_CHECK_TRIES`` of them)."""
+        global _CHECK_TRIES
+        probe = dataclasses.replace(self.config, noise=False)
+        fast, ref = Radar(probe), Radar(probe)
+        fast.compiled_calls = self.compiled_calls
+
+        def check() -> str | None:
+            a, b = fast.measure(t_s, pose, world), ref.measure_reference(t_s, pose, world)
+            if not b and not a and _CHECK_TRIES > 1:
+                return fastpath.UNDECIDED
+            if [d.truth_id for d in a] != [d.truth_id for d in b]:
+                return (f"the compiled update saw obstacles {[d.truth_id for d in a]}, the reference "
+                        f"{[d.truth_id for d in b]}")
+            for x, y in zip(a, b):
+                why = fastpath.compare("a radar detection", (x.value, x.range_rate_mps or 0.0),
+                                       (y.value, y.range_rate_mps or 0.0), rtol=0.0, atol=1e-12)
+                if why:
+                    return why
+            return None
+
+        _CHECK_TRIES -= 1
+        _FAST.decide(check)
 
     def measure_reference(self, t_s: float, pose: SensorPose, world) -> list[Detection]:
         """The update in plain Python floats (the reference the compiled ``measure`` is tested against)."""
@@ -597,3 +631,10 @@ def _detections(t_s, sensor_id, values, cov, p0, R, range_rates, truth_ids) -> l
 def _rae3(r: float, lx: float, ly: float, lz: float) -> tuple[float, float, float]:
     """(range, azimuth, elevation) of the point at range r along the unit sensor-axes direction l."""
     return r, math.atan2(ly, lx), math.atan2(lz, math.hypot(lx, ly))
+
+
+_CHECK_TRIES = 1000   # updates with nothing in view before the compiled update is taken on trust
+_FAST = fastpath.register(
+    "radar", "the radar's compiled update (cull, nearest points, line of sight, fan, noise)",
+    "Radar.measure_reference (plain Python floats)", lambda: fastpath.UNDECIDED, lazy=True,
+    kernels=fastpath.module_kernels(_k.__name__))

@@ -95,6 +95,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import time
 from dataclasses import dataclass
 
@@ -106,6 +107,7 @@ from sensors.shapes.fit_kernel import jacobian_exact, residuals_one
 from sensors.shapes.fit_solver import solve_trf
 from sensors.shapes.reconstruction import reconstruct_box
 from sensors.shapes.superellipsoid import Superellipsoid, superellipsoid_volume
+from uavsim import fastpath
 
 __all__ = ["FitConfig", "FitResult", "fit_superellipsoid", "OnlineShapeFitter", "signed_distance_local",
            "beam_distance_local", "warm_up"]
@@ -662,6 +664,8 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
     Raises ValueError on an empty or malformed cloud (fewer than 5 returns
     included).
     """
+    if _FAST.state is None:
+        _FAST.is_on()   # the compiled kernels' self-check, once per process (uavsim.fastpath)
     cfg = config or FitConfig()
     t0 = time.process_time()
     pts, org = _check_inputs(points, origins)
@@ -835,3 +839,16 @@ class OnlineShapeFitter:
                                        init=init, seed=self.seed + len(self._pts), scan_ids=ids,
                                        hit_residual=mode)
         return self.last
+
+
+def _probe():
+    """One cold fit of a box face seen from 12 m (the self-check runs it compiled and as Python)."""
+    g = np.linspace(-1.0, 1.0, 5)
+    pts = np.array([[12.0 - 0.02 * y * y, y, 50.0 + z] for y in g for z in g])
+    sh = sys.modules[__name__].fit_superellipsoid(pts, np.array([0.0, 0.0, 50.0]), FitConfig()).shape
+    return np.array([sh.a_m, sh.b_m, sh.c_m, sh.p, sh.q, sh.r, *sh.center_m, sh.yaw_rad])
+
+
+_FAST = fastpath.kernel_family("fitting", "the shape fitter's residuals, exact Jacobian and trf solver",
+                               ["sensors.shapes.fit_kernel", "sensors.shapes.fit_solver"], _probe,
+                               users=[__name__], rtol=1e-9, atol=1e-9, lazy=True)

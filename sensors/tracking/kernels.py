@@ -20,9 +20,12 @@ only (C-contiguous, writable float64); a filter's own x and P always are
 from __future__ import annotations
 
 import math
+import sys
 
 import numba
 import numpy as np
+
+from uavsim import fastpath
 
 
 def c64(a) -> np.ndarray:
@@ -246,3 +249,22 @@ def warm_up() -> None:
     mucm_world(50.0, 0.0, 0.0, 0.07, 1e-3, 1e-3, np.zeros(3), m3)
     gate_d2(v3, m3, x, P)
     spd_ok(m3)
+
+
+def _probe():
+    """Every kernel on a small, non-trivial input (looked up through this module: the self-check
+    runs it compiled and as Python)."""
+    k = sys.modules[__name__]
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(6, 6))
+    P = a @ a.T + 6.0 * np.eye(6)
+    x = np.array([52.0, 3.0, -2.0, -9.0, 1.5, 0.4])
+    rot = np.array([[0.8, -0.6, 0.0], [0.6, 0.8, 0.0], [0.0, 0.0, 1.0]])
+    z = np.array([53.0, 0.07, -0.04])
+    m, R = k.mucm_world(53.0, 0.07, -0.04, 0.07, 2e-3, 3e-3, np.array([1.0, 2.0, 3.0]), rot)
+    return (k.cv_predict(x, P, 0.011, 2.0), k.los_update(x, P, z, 0.07, 2e-3, 3e-3, np.array([1.0, 2.0, 3.0]), rot),
+            m, R, k.gate_d2(m, R, x, P), k.spd_ok(P), k.spd_ok(-P))
+
+
+FAST = fastpath.kernel_family("tracking", "the tracker's predict, LOS-EKF update, conversion, gate and SPD kernels",
+                              [__name__], _probe)
