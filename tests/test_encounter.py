@@ -258,5 +258,5 @@ def test_laser_group_hook_gives_the_generic_sensor_hooks_detections(monkeypatch,
         assert (x.t_s, x.sensor_id, x.truth_id) == (y.t_s, y.sensor_id, y.truth_id)
         np.testing.assert_allclose(x.value, y.value, rtol=0, atol=1e-9)
         np.testing.assert_allclose(x.sensor_position_m, y.sensor_position_m, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(x.sensor_rotation, y.sensor_rotation, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(x.sensor_rotation, y.sensor_rotation, rtol=0, atol=1e-14)   # rounding: numpy releases differ by a few ulps
         np.testing.assert_array_equal(x.covariance, y.covariance)

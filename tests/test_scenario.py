@@ -1,6 +1,7 @@
 """uavsim.scenario: schema, errors that name the key, round trip, field paths."""
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -144,3 +145,31 @@ def test_waypoint_motion_obstacles():
         build(set_path(d, "obstacles[0].velocity_mps", [1.0, 0.0, 0.0]))
     with pytest.raises(ScenarioError, match=r"^obstacles\[1\]: path_m, speed_mps and loop need motion"):
         build(set_path(base(), "obstacles[1].speed_mps", 3.0))
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("aircraft.wind_mps=[1e6,0,0]", "aircraft.wind_mps = [1000000.0, 0.0, 0.0]: |wind|"),
+    ("duration_s=1e12", "duration_s = 1000000000000.0: must be <= 3600"),
+    ("sensors[0].rate_hz=1e9", "sensors[0].rate_hz = 1000000000.0: must be <= 2000"),
+    ("aircraft.start_position_m=[0,0,-5]", "above the ground"),
+    ("obstacles[0].shape.radius_m=1e300", "obstacles[0].shape.radius_m = 1e+300: must be <= 1000"),
+    ("waypoints=[[0,0,100],[0,0,100]]", "waypoints[1] = [0.0, 0.0, 100.0]: repeats the previous waypoint"),
+    ("obstacles[0].position_m=[0,300,-50]", "entirely under the ground"),
+    ("obstacles[0].position_m=[0,3e300,100]", "within +-1e+06 m"),
+])
+def test_out_of_range_settings_are_refused_with_the_field_and_the_bound(setting, message, capsys):
+    """Sizes, rates, durations and places have upper bounds, checked before any work (one line, exit 2)."""
+    from uavsim.cli import main
+
+    assert main(["run", "head_on", "--set", setting]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_too_many_obstacles_are_refused_before_each_is_validated():
+    from uavsim.scenario import MAX_OBSTACLES, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
+
+    data = scenario_to_dict(load_scenario(Path(__file__).resolve().parents[1] / "experiments/scenarios/head_on.toml"))
+    data["obstacles"] = [dict(data["obstacles"][0])] * 100_000
+    with pytest.raises(ScenarioError, match=rf"obstacles: 100000 items: at most {MAX_OBSTACLES} allowed"):
+        scenario_from_dict(data)   # the count is checked before any item (the message says so)

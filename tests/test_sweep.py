@@ -125,8 +125,8 @@ def test_uavsim_sweep_cli_grid_resume_and_bad_set(tmp_path, capsys):
 
     scen = str(Path(__file__).resolve().parents[1] / "experiments" / "scenarios" / "head_on.toml")
     out = tmp_path / "s.jsonl"
-    args = ["sweep", scen, "--set", "aircraft.airspeed_mps=12,15", "--repeat", "2", "--out", str(out),
-            "--backend", "serial", "--no-progress", "--run-fn", "uavsim.sweep:demo_run"]
+    args = ["sweep", scen, "--set", "aircraft.airspeed_mps=12,15", "--set", "duration_s=3", "--repeat", "2",
+            "--out", str(out), "--backend", "serial", "--no-progress"]
     assert main(args) == 0
     recs = [json.loads(x) for x in out.read_text().splitlines()]
     assert len(recs) == 4
@@ -150,3 +150,52 @@ def test_progress_bar_reports_counts(tmp_path):
         bar.update()
     text = buf.getvalue()
     assert "1/4 runs" in text and "4/4 runs" in text and "ETA" in text
+
+
+def test_a_file_that_is_not_a_results_file_is_refused_never_truncated(tmp_path):
+    from uavsim.sweep import ResultsFileError
+
+    notes = tmp_path / "notes.md"
+    notes.write_text("# my notes\n\nimportant\n")
+    runs = grid_runs([BASE], {"x": [1, 2]})
+    with pytest.raises(ResultsFileError, match=r"notes\.md, line 1: not a sweep record"):
+        run_sweep(runs, "uavsim.sweep:demo_run", notes, backend="serial", progress=False)
+    assert notes.read_text() == "# my notes\n\nimportant\n"
+    lines = tmp_path / "other.jsonl"   # JSON lines, but not records (was KeyError: 'key')
+    lines.write_text('{"a": 1}\n')
+    with pytest.raises(ResultsFileError, match="line 1"):
+        run_sweep(runs, "uavsim.sweep:demo_run", lines, backend="serial", progress=False)
+    assert lines.read_text() == '{"a": 1}\n'
+
+
+def test_a_bad_line_in_the_middle_is_refused_and_the_records_after_it_kept(tmp_path):
+    from uavsim.sweep import ResultsFileError
+
+    out = tmp_path / "r.jsonl"
+    runs = grid_runs([BASE], {"x": [1, 2, 3, 4]})
+    run_sweep(runs[:3], "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+    lines = out.read_text().splitlines()
+    out.write_text("\n".join([lines[0], '{"key": "torn', lines[1], lines[2]]) + "\n")
+    before = out.read_bytes()
+    with pytest.raises(ResultsFileError, match=r"r\.jsonl, line 2"):
+        read_results(out, repair=True)
+    with pytest.raises(ResultsFileError, match="line 2"):
+        run_sweep(runs, "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+    assert out.read_bytes() == before   # nothing deleted
+    # only a torn LAST line (no newline) is dropped, and only it
+    out.write_text("\n".join(lines) + "\n" + lines[0][:25])
+    assert len(read_results(out, repair=True)) == 3 and out.read_text() == "\n".join(lines) + "\n"
+
+
+def test_a_second_sweep_on_the_same_file_is_stopped_by_the_lock(tmp_path):
+    from uavsim.sweep import ResultsFileLocked, _Appender
+
+    out = tmp_path / "r.jsonl"
+    holder = _Appender(out)   # as a running sweep holds it
+    try:
+        with pytest.raises(ResultsFileLocked, match="another sweep is writing it"):
+            run_sweep(grid_runs([BASE], {"x": [1]}), "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+    finally:
+        holder.close()
+    s = run_sweep(grid_runs([BASE], {"x": [1]}), "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+    assert s.executed == 1

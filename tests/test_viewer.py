@@ -493,3 +493,17 @@ def test_follow_camera_shifts_scene_root_by_followed_body(model):
         root = clips["/meshcat"]["tracks"][0]
         pos = np.frombuffer(root["values"].data, dtype="<f4").reshape(-1, 3)
         assert root["name"] == ".position" and np.allclose(pos, -rec.body_pos_m[:, col], atol=1e-4)
+
+
+def test_view_refuses_an_output_that_overwrites_its_input(tmp_path, capsys):
+    from uavsim.cli import main
+
+    rec = tmp_path / "r.npz"
+    rec.write_bytes(b"not really a recording, and must survive")
+    assert main(["view", str(rec), "--export", str(rec), "--no-serve"]) == 2
+    assert "an output never overwrites an input" in capsys.readouterr().err
+    assert rec.read_bytes() == b"not really a recording, and must survive"
+    assert main(["view", str(rec), "--export", str(tmp_path / "x.npz"), "--no-serve"]) == 2
+    assert "must be an .html file" in capsys.readouterr().err
+    assert main(["view", "demo", "--rate-hz", "1e9", "--no-serve"]) == 2
+    assert "--rate-hz 1e+09: must be in (0, 200] Hz" in capsys.readouterr().err

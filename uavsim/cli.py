@@ -96,6 +96,7 @@ subcommand("view", VIEW_HELP)(configure_view)
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="uavsim", description="Sense-and-avoid testbed for small fixed-wing UAVs")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of a refused input or a failure")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, help_text, configure in _SUBCOMMANDS:
         p = sub.add_parser(name, help=help_text, description=help_text)
@@ -103,9 +104,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# What a refusal of the user's input raises: one line on stderr and exit status 2 (a traceback only
+# with --debug). Anything else is a bug and keeps its traceback.
+_REFUSALS = (ValueError, OSError, RecursionError, RuntimeError)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args._run(args) or 0)
+    try:
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        print(f"uavsim {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except _REFUSALS as exc:
+        if args.debug:
+            raise
+        msg = "input nested too deeply" if isinstance(exc, RecursionError) else " ".join(str(exc).split())
+        print(f"uavsim {args.command}: {msg or type(exc).__name__} (--debug for the traceback)", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -89,6 +90,49 @@ def resolve_scenario(arg: str) -> Path:
     raise FileNotFoundError(f"scenario {arg!r}: no such file, and not a shipped scenario ({', '.join(names)})")
 
 
+def writable_dir(path: str, option: str) -> Path:
+    """``path`` as an output folder, created if needed and checked writable now (before any flying)."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"{option} {path}: exists and is not a folder (give a folder for the output files)")
+    p.mkdir(parents=True, exist_ok=True)
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise PermissionError(f"{option} {path}: folder is not writable")
+    return p
+
+
+def writable_file(path: str, option: str) -> Path:
+    """``path`` as an output file: not a folder, its folder writable (checked now, before any flying)."""
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"{option} {path}: is a folder; give a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+    if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise PermissionError(f"{option} {path}: not writable")
+    return p
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 1") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v}: must be >= 1")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 0") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{v}: must be >= 0")
+    return v
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from uavsim.encounter import run_encounter, write_outputs
 
@@ -105,8 +149,11 @@ def cmd_run(args: argparse.Namespace) -> int:
                     raise ScenarioError(f"--set {text!r}: uavsim run takes one value per field (sweep takes lists)")
                 data = set_path(data, path, values[0])
             scenario = scenario_from_dict(data)
-    except (ScenarioError, FileNotFoundError, ValueError) as exc:
-        print(f"uavsim run: {exc}", file=sys.stderr)
+        if args.out:
+            writable_dir(args.out, "--out")
+    except (ScenarioError, OSError, ValueError, RecursionError) as exc:
+        print(f"uavsim run: {exc if not isinstance(exc, RecursionError) else 'scenario nested too deeply'}",
+              file=sys.stderr)
         return 2
     result = run_encounter(scenario)
     print(format_report(result, args.scenario))
@@ -121,9 +168,21 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from uavsim.generators import RandomEncounterParams, random_encounters
     from uavsim.metrics import aggregate
-    from uavsim.sweep import BackendUnavailable, grid_runs, ordered_results, parse_set_option, run_sweep
+    from uavsim.sweep import (BackendUnavailable, ResultsFileError, ResultsFileLocked, grid_runs, ordered_results,
+                              parse_set_option, run_sweep)
 
     try:
+        if args.random and len(args.scenarios) > 1:
+            raise ValueError(f"--random {args.random} builds random encounters on one scenario; "
+                             f"{len(args.scenarios)} given ({', '.join(args.scenarios)})")
+        if args.backend == "serial" and args.workers is not None:
+            raise ValueError("--workers goes with --backend process or ray, not serial")
+        if args.address is not None and args.backend != "ray":
+            raise ValueError(f"--address goes with --backend ray, not {args.backend}")
+        writable_file(args.out, "--out")
+        from uavsim.sweep import read_results
+
+        read_results(args.out)   # an existing --out must be a results file (nothing is overwritten)
         bases = [scenario_to_dict(load_scenario(resolve_scenario(p))) for p in args.scenarios]
         if args.random:
             params = RandomEncounterParams(n_obstacles_min=args.random_min, n_obstacles_max=args.random_max)
@@ -136,14 +195,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         # key it by its full resolved config (defaults filled in, numbers as floats).
         runs = [RunSpec(scenario_to_dict(scenario_from_dict(r.config, check_airframe=False)), r.label)
                 for r in grid_runs(bases, grid, repeat=args.repeat)]
-    except (ScenarioError, ValueError, FileNotFoundError) as exc:
-        print(f"uavsim sweep: {exc}", file=sys.stderr)
+    except (ScenarioError, ValueError, OSError, RecursionError) as exc:
+        print(f"uavsim sweep: {exc if not isinstance(exc, RecursionError) else 'scenario nested too deeply'}",
+              file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     try:
-        summary = run_sweep(runs, args.run_fn, args.out, backend=args.backend, workers=args.workers,
-                            address=args.address, progress=not args.no_progress)
-    except BackendUnavailable as exc:  # --backend ray without Ray installed
+        summary = run_sweep(runs, "uavsim.encounter:run_config", args.out, backend=args.backend,
+                            workers=args.workers, address=args.address, progress=not args.no_progress)
+    except (BackendUnavailable, ResultsFileLocked, ResultsFileError) as exc:  # e.g. --backend ray without Ray
         print(f"uavsim sweep: {exc}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - t0
@@ -177,18 +237,17 @@ def configure_sweep(p: argparse.ArgumentParser) -> Callable[[argparse.Namespace]
     p.add_argument("scenarios", nargs="+", help="scenario TOML file(s) or shipped scenario names")
     p.add_argument("--set", action="append", metavar="PATH=V1,V2",
                    help="vary a field (dotted path, TOML values; ';' separates list values); repeatable: grid")
-    p.add_argument("--repeat", type=int, default=1, help="runs per point with seed = seed + 0..N-1")
-    p.add_argument("--random", type=int, default=0, metavar="N",
+    p.add_argument("--repeat", type=_positive_int, default=1, help="runs per point with seed = seed + 0..N-1")
+    p.add_argument("--random", type=_count, default=0, metavar="N",
                    help="replace the scenarios by N random collision courses (thesis 8.1) built on the first")
     p.add_argument("--random-seed", type=int, default=0)
-    p.add_argument("--random-min", type=int, default=1, help="fewest obstacles per random encounter")
-    p.add_argument("--random-max", type=int, default=5, help="most obstacles per random encounter")
+    p.add_argument("--random-min", type=_positive_int, default=1, help="fewest obstacles per random encounter")
+    p.add_argument("--random-max", type=_positive_int, default=5, help="most obstacles per random encounter")
     p.add_argument("--out", required=True, metavar="FILE.jsonl", help="results file (appended; resumable)")
     p.add_argument("--backend", choices=("process", "serial", "ray"), default="process")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--workers", type=_positive_int, default=None, help="processes (default: all cores)")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--run-fn", default="uavsim.encounter:run_config", help=argparse.SUPPRESS)
     return cmd_sweep
 
 

@@ -66,9 +66,9 @@ class ScenarioError(ValueError):
 
 def _meta(*, doc: str = "", choices: tuple[str, ...] | None = None, lo: float | None = None,
           hi: float | None = None, lo_open: bool = False, length: int | None = None,
-          min_items: int = 0) -> dict[str, Any]:
+          min_items: int = 0, max_items: int | None = None) -> dict[str, Any]:
     return {"doc": doc, "choices": choices, "lo": lo, "hi": hi, "lo_open": lo_open,
-            "length": length, "min_items": min_items}
+            "length": length, "min_items": min_items, "max_items": max_items}
 
 
 def F(default: Any = dataclasses.MISSING, **kw: Any) -> Any:
@@ -77,6 +77,11 @@ def F(default: Any = dataclasses.MISSING, **kw: Any) -> Any:
         raise TypeError("use tuples for defaults")
     return field(default=default, metadata=_meta(**kw))
 
+
+MAX_DURATION_S = 3600.0   # a run's logs are held in memory (50 Hz rows): an hour is ~20 MB
+MAX_OBSTACLES = 1000      # per-obstacle work every radar update; the benchmarks go to 200
+MAX_COORDINATE_M = 1e6    # positions within 1000 km of the origin (double precision to well below a mm)
+MAX_WIND_FRACTION = 0.9   # |wind| below 0.9 airspeed: the aircraft can make headway against it
 
 SHAPE_KINDS = ("sphere", "ellipsoid", "superellipsoid", "box", "cylinder")
 MOTION_KINDS = ("constant_velocity", "waypoints")
@@ -98,11 +103,11 @@ class ShapeConfig:
     """
 
     kind: str = F("sphere", choices=SHAPE_KINDS)
-    radius_m: float = F(0.0, lo=0.0)
-    a_m: float = F(0.0, lo=0.0)
-    b_m: float = F(0.0, lo=0.0)
-    c_m: float = F(0.0, lo=0.0)
-    p: float = F(1.0, lo=1.0)
+    radius_m: float = F(0.0, lo=0.0, hi=1000.0)
+    a_m: float = F(0.0, lo=0.0, hi=1000.0)
+    b_m: float = F(0.0, lo=0.0, hi=1000.0)
+    c_m: float = F(0.0, lo=0.0, hi=1000.0)
+    p: float = F(1.0, lo=1.0, hi=20.0)  # beyond ~20 a superellipsoid is a box to the mm: use kind = "box"
     yaw_deg: float = F(0.0)
 
     def semi_axes_m(self) -> tuple[float, float, float]:
@@ -145,7 +150,7 @@ class ObstacleConfig:
     velocity_mps: tuple[float, float, float] = F((0.0, 0.0, 0.0), length=3)
     motion: str = F("constant_velocity", choices=MOTION_KINDS)
     path_m: tuple[tuple[float, float, float], ...] = F((), length=3)
-    speed_mps: float = F(0.0, lo=0.0)
+    speed_mps: float = F(0.0, lo=0.0, hi=100.0)
     loop: bool = F(False)
 
     def motion_model(self) -> Any:
@@ -201,9 +206,9 @@ class SensorConfig:
     mount: str = F()
     azimuth_deg: float = F(0.0, lo=-180.0, hi=180.0)
     elevation_deg: float = F(0.0, lo=-90.0, hi=90.0)
-    rate_hz: float = F(0.0, lo=0.0)
+    rate_hz: float = F(0.0, lo=0.0, hi=2000.0)  # 10 updates per physics step at most
     noise: bool = F(True)
-    max_range_m: float = F(0.0, lo=0.0)
+    max_range_m: float = F(0.0, lo=0.0, hi=10000.0)
     fov_h_deg: float = F(0.0, lo=0.0, hi=360.0)
 
 
@@ -232,7 +237,7 @@ class TrackingConfig:
 
     tracker: str = F("los_ekf", choices=TRACKERS)
     fusion: str = F("central", choices=FUSIONS)
-    rate_hz: float = F(100.0, lo=0.0, lo_open=True)
+    rate_hz: float = F(100.0, lo=0.0, hi=1000.0, lo_open=True)
     gate_probability: float = F(0.9999, lo=0.0, hi=1.0, lo_open=True)
     confirm_updates: int = F(3, lo=1)
     max_coast_s: float = F(5.0, lo=0.0, lo_open=True)
@@ -260,7 +265,7 @@ class ShapeFittingConfig:
     """
 
     enabled: bool = F(True)
-    rate_hz: float = F(0.5, lo=0.0, lo_open=True)
+    rate_hz: float = F(0.5, lo=0.0, hi=200.0, lo_open=True)
     min_new_fraction: float = F(0.2, lo=0.0)
     min_points: int = F(20, lo=3)  # about twice a superellipsoid's parameter count (centre, axes, exponents, yaw)
     max_points: int = F(300, lo=10)
@@ -288,7 +293,7 @@ class PlannerConfig:
     """
 
     kind: str = F("potential_field", choices=PLANNER_KINDS)
-    rate_hz: float = F(20.0, lo=0.0, lo_open=True)
+    rate_hz: float = F(20.0, lo=0.0, hi=200.0, lo_open=True)
     alpha_pf: float = F(0.7, lo=0.0, hi=1.0)
     s_max_s_per_m: float = F(0.4, lo=0.0, lo_open=True)
     theta_cut_deg: float = F(90.0, lo=0.0, hi=180.0, lo_open=True)
@@ -316,8 +321,8 @@ class SimulationConfig:
     """
 
     physics_dt_s: float = F(0.005, lo=0.0001, hi=0.02)
-    control_rate_hz: float = F(50.0, lo=0.0, lo_open=True)
-    log_rate_hz: float = F(50.0, lo=50.0)
+    control_rate_hz: float = F(50.0, lo=0.0, hi=1000.0, lo_open=True)
+    log_rate_hz: float = F(50.0, lo=50.0, hi=1000.0)
 
 
 @dataclass(frozen=True)
@@ -326,15 +331,15 @@ class Scenario:
 
     name: str = F()
     seed: int = F(lo=0)
-    duration_s: float = F(lo=0.0, lo_open=True)
-    waypoints: tuple[tuple[float, float, float], ...] = F(length=3, min_items=2)
+    duration_s: float = F(lo=0.0, hi=MAX_DURATION_S, lo_open=True)
+    waypoints: tuple[tuple[float, float, float], ...] = F(length=3, min_items=2, max_items=1000)
     aircraft: AircraftConfig = field(default_factory=AircraftConfig)
     zones: ZonesConfig = field(default_factory=ZonesConfig)
-    sensors: tuple[SensorConfig, ...] = ()
+    sensors: tuple[SensorConfig, ...] = F((), max_items=32)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     shape_fitting: ShapeFittingConfig = field(default_factory=ShapeFittingConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
-    obstacles: tuple[ObstacleConfig, ...] = ()
+    obstacles: tuple[ObstacleConfig, ...] = F((), max_items=MAX_OBSTACLES)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     description: str = F("")
 
@@ -426,6 +431,8 @@ def _value(tp: Any, v: Any, path: str, meta: Any) -> Any:
                 raise _err(path, v, "expected a list")
             if len(v) < meta.get("min_items", 0):
                 raise _err(path, v, f"expected at least {meta['min_items']} items")
+            if meta.get("max_items") is not None and len(v) > meta["max_items"]:
+                raise ScenarioError(f"{path}: {len(v)} items: at most {meta['max_items']} allowed")
             if typing.get_origin(item) is tuple:
                 n = meta["length"]
                 return tuple(_vector(f"{path}[{i}]", x, n) for i, x in enumerate(v))
@@ -459,7 +466,41 @@ def _value(tp: Any, v: Any, path: str, meta: Any) -> Any:
 # --------------------------------------------------------------------------
 
 
+def _check_coordinates(path: str, p: typing.Sequence[float]) -> None:
+    if any(abs(x) > MAX_COORDINATE_M for x in p):
+        raise _err(path, list(p), f"each coordinate must be within +-{MAX_COORDINATE_M:g} m of the origin")
+
+
+def _half_height(sh: Any) -> float:
+    return sh.radius_m if sh.kind == "sphere" else sh.c_m
+
+
 def _semantic_checks(s: Scenario) -> None:
+    a = s.aircraft
+    _check_coordinates("aircraft.start_position_m", a.start_position_m)
+    if a.start_position_m[2] <= 0.0:
+        raise _err("aircraft.start_position_m", list(a.start_position_m),
+                   "the start must be above the ground (z > 0 m, z up)")
+    for k, w in enumerate(s.waypoints):
+        _check_coordinates(f"waypoints[{k}]", w)
+        if k and tuple(w) == tuple(s.waypoints[k - 1]):
+            raise _err(f"waypoints[{k}]", list(w), "repeats the previous waypoint (a zero-length leg)")
+    wind = math.sqrt(sum(x * x for x in a.wind_mps))
+    if wind > MAX_WIND_FRACTION * a.airspeed_mps:
+        raise _err("aircraft.wind_mps", list(a.wind_mps),
+                   f"|wind| = {wind:.3g} m/s must be at most {MAX_WIND_FRACTION:g} x aircraft.airspeed_mps "
+                   f"= {MAX_WIND_FRACTION * a.airspeed_mps:.3g} m/s (the aircraft must make headway)")
+    for i, ob in enumerate(s.obstacles):
+        _check_coordinates(f"obstacles[{i}].position_m", ob.position_m)
+        for k, q in enumerate(ob.path_m):
+            _check_coordinates(f"obstacles[{i}].path_m[{k}]", q)
+        v = math.sqrt(sum(x * x for x in ob.velocity_mps))
+        if v > 100.0:
+            raise _err(f"obstacles[{i}].velocity_mps", list(ob.velocity_mps), "speed must be at most 100 m/s")
+        top = ob.position_m[2] + _half_height(ob.shape)
+        if top <= 0.0 and ob.motion != "waypoints" and ob.velocity_mps[2] <= 0.0:
+            raise _err(f"obstacles[{i}].position_m", list(ob.position_m),
+                       f"the obstacle is entirely under the ground (its top at z = {top:.3g} m) and stays there")
     for i, ob in enumerate(s.obstacles):
         sh = ob.shape
         base = f"obstacles[{i}].shape"

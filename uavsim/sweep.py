@@ -14,7 +14,10 @@ with N workers and on Ray.
 Resumption: every finished run is appended to a JSONL file at once (one
 line, flush + fsync); a restarted sweep reads the file, drops a torn last
 line, and runs only the keys not yet there. A run killed mid-way was never
-written and is run again; no finished run is run twice.
+written and is run again; no finished run is run twice. A file holding
+anything else than records (another file given as ``--out`` by mistake, a
+corrupted line in the middle) is refused, never truncated; a sweep holds an
+exclusive lock on its file, so a second sweep on it stops with an error.
 """
 
 from __future__ import annotations
@@ -118,37 +121,76 @@ def parse_set_option(text: str) -> tuple[str, list[Any]]:
 # --------------------------------------------------------------------------
 
 
+class ResultsFileError(ValueError):
+    """A results file holds something that is not a sweep record (the message names the file and line)."""
+
+
+class ResultsFileLocked(RuntimeError):
+    """Another sweep is writing the same results file."""
+
+
+def _is_record(rec: Any) -> bool:
+    return isinstance(rec, dict) and isinstance(rec.get("key"), str) and isinstance(rec.get("result"), dict)
+
+
 def read_results(path: str | Path, *, repair: bool = False) -> dict[str, dict[str, Any]]:
-    """Records of a results file by key. A torn last line is ignored (and cut if ``repair``)."""
+    """Records of a results file by key.
+
+    Only a torn *last* line (no newline at its end: a writer killed mid-write) is ignored, and cut
+    if ``repair``. Any other line that is not a sweep record (not JSON, or JSON without ``key`` and
+    ``result``) raises ``ResultsFileError`` naming the file and the line: such a file is not this
+    sweep's to rewrite, and nothing after that line is dropped.
+    """
     p = Path(path)
     if not p.exists():
         return {}
+    if p.is_dir():
+        raise ResultsFileError(f"results file {p}: is a folder; give a file such as {p / 'results.jsonl'}")
     raw = p.read_bytes()
-    good_end = 0
     out: dict[str, dict[str, Any]] = {}
-    pos = 0
+    pos, lineno = 0, 0
     while pos < len(raw):
         nl = raw.find(b"\n", pos)
-        if nl < 0:
-            break  # torn tail: no newline
+        lineno += 1
+        if nl < 0:   # torn tail: no newline
+            if repair:
+                with open(p, "r+b") as fh:
+                    fh.truncate(pos)
+            break
         line = raw[pos:nl]
+        pos = nl + 1
+        if not line.strip():
+            continue
         try:
             rec = json.loads(line)
-        except json.JSONDecodeError:
-            break
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            rec = None
+        if not _is_record(rec):
+            text = line[:60].decode("utf-8", "replace")
+            raise ResultsFileError(
+                f"results file {p}, line {lineno}: not a sweep record ({text!r}): a record is one JSON object "
+                f"with 'key' and 'result' per line; refusing to read or append to this file (give another --out, "
+                f"or remove the line if the file is yours)")
         out[rec["key"]] = rec
-        pos = nl + 1
-        good_end = pos
-    if repair and good_end != len(raw):
-        with open(p, "r+b") as fh:
-            fh.truncate(good_end)
     return out
 
 
 class _Appender:
+    """Appends records to a results file, holding an exclusive lock on it (fcntl) while open."""
+
     def __init__(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self._fh = open(path, "a", encoding="utf-8")
+        try:
+            import fcntl
+
+            fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:   # not POSIX: no lock
+            pass
+        except OSError:
+            self._fh.close()
+            raise ResultsFileLocked(f"results file {path}: another sweep is writing it (locked); wait for it to "
+                                    f"finish or give another --out") from None
 
     def write(self, record: dict[str, Any]) -> None:
         self._fh.write(json.dumps(record, sort_keys=True, allow_nan=True) + "\n")
@@ -276,12 +318,17 @@ def run_sweep(
     if workers is not None and workers < 1:
         raise ValueError(f"run_sweep.workers = {workers!r}: must be >= 1")
     out = Path(out_path)
-    done = read_results(out, repair=True)
+    read_results(out)   # refuse a file that is not a results file before touching it
+    app = _Appender(out)   # the lock: a second sweep on the same file stops here
+    try:
+        done = read_results(out, repair=True)
+    except BaseException:
+        app.close()
+        raise
     warn_if_versions_changed(done, out)
     todo = [r for r in runs if r.key not in done]
     labels = {r.key: r.label for r in runs}
     bar = Progress(len(runs), len(runs) - len(todo), enabled=progress)
-    app = _Appender(out)
 
     def record(key: str, result: dict[str, Any], wall: float, prov: dict[str, Any]) -> None:
         app.write({"key": key, "label": labels[key], "result": result, "wall_s": wall, "provenance": prov})
@@ -353,5 +400,5 @@ def demo_run(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str,
 __all__ = [
     "RunSpec", "grid_runs", "parse_set_option", "read_results", "run_sweep", "execute_run",
     "run_seed_sequence", "ordered_results", "results_fingerprint", "SweepSummary", "Progress",
-    "demo_run", "ScenarioError", "canonical_json", "BackendUnavailable",
+    "demo_run", "ScenarioError", "canonical_json", "BackendUnavailable", "ResultsFileError", "ResultsFileLocked",
 ]

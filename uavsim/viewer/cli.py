@@ -173,9 +173,51 @@ def _finish(args, rec, zones, frusta, viewer) -> int:
     return 0
 
 
+MAX_RATE_HZ = 200.0   # the physics rate (dt 0.005 s): nothing new to draw or record faster
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
+    except OSError:
+        return False
+
+
+def check_view_args(args: argparse.Namespace) -> None:
+    """Refuse, before any work, an output that would overwrite an input or another output, and rates
+    and times out of range (ValueError naming the option, the value and what is allowed)."""
+    if not (0.0 < args.rate_hz <= MAX_RATE_HZ):
+        raise ValueError(f"--rate-hz {args.rate_hz:g}: must be in (0, {MAX_RATE_HZ:g}] Hz (the physics rate)")
+    for name in ("hold_s", "duration_s"):
+        v = getattr(args, name)
+        if v is not None and not (0.0 < v <= 86400.0):
+            raise ValueError(f"--{name.replace('_', '-')} {v:g}: must be in (0, 86400] s")
+    if not 0.0 <= args.start_s <= 86400.0:
+        raise ValueError(f"--start-s {args.start_s:g}: must be in [0, 86400] s")
+    inputs = [("TARGET", Path(args.target))] + ([("--model", Path(args.model))] if args.model else [])
+    outputs = [(opt, Path(v)) for opt, v in (("--export", args.export), ("--record", args.record)) if v]
+    for opt, out in outputs:
+        for iopt, inp in inputs:
+            if _same_file(out, inp):
+                raise ValueError(f"{opt} {out}: is the input {iopt}; an output never overwrites an input")
+        if out.is_dir():
+            raise ValueError(f"{opt} {out}: is a folder; give a file name")
+    if len(outputs) == 2 and _same_file(outputs[0][1], outputs[1][1]):
+        raise ValueError(f"--export and --record name the same file {outputs[0][1]}")
+    if args.export and not str(args.export).lower().endswith((".html", ".htm")):
+        raise ValueError(f"--export {args.export}: must be an .html file")
+    if args.record and not str(args.record).lower().endswith(".npz"):
+        raise ValueError(f"--record {args.record}: must be an .npz file")
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     """Dispatch on the target: a ``.npz`` recording or a scenario file."""
     target = Path(args.target)
+    try:
+        check_view_args(args)
+    except ValueError as exc:
+        print(f"uavsim view: {exc}", file=sys.stderr)
+        return 2
     if args.target == "demo":
         return view_demo(args)
     if not target.exists():
