@@ -102,7 +102,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
             "airframe_rs_breached": bool(m["collision"] or m["close_call"]),
             "airframe_collision": bool(m["collision"]),
             "airframe_min_separation_m": m["min_separation_m"],
-            "airframe_first_detection_m": m["first_detection_range_m"],
+            "airframe_first_detection_m": float(m["first_detection_range_m"]),
             "airframe_max_bank_deg": m["max_bank_deg"],
         })
     write_csv(out / "fov_study.csv", rows)

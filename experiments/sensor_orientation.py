@@ -74,6 +74,7 @@ from experiments.optimize import (
 )
 from experiments.report import Report, plot_convergence, write_csv
 from experiments.results import Check, write_results
+from uavsim.info import jsonable as _jsonable
 from uavsim.generators import RandomEncounterParams, random_encounters
 from uavsim.metrics import aggregate
 from uavsim.scenario import load_scenario, scenario_to_dict
@@ -591,7 +592,7 @@ def measure_cost(out_dir: str | Path, seed: int = 0, workers: int = 2,
            "real_time_factor_per_core": cfg.duration_s / float(np.mean(cpu)),
            "one_radar": {k: agg[k] for k in ("fitness_total", "failure_rate", "close_call_rate")},
            **projection(float(np.mean(cpu)) / cfg.duration_s, seed)}
-    (out / "cost.json").write_text(json.dumps(doc, indent=2) + "\n")
+    (out / "cost.json").write_text(json.dumps(_jsonable(doc), indent=2, allow_nan=False) + "\n")
     return doc
 
 

@@ -48,7 +48,7 @@ def cpa(p_own, v_own, p_obs, v_obs):
         0 with d_cpa_m = current separation for parallel motion (see module doc).
 
     Raises:
-        ValueError: an input has the wrong shape or a non-finite entry.
+        ValueError: an input has the wrong shape or a non-finite entry, or the result overflows.
     """
     p_own = finite_rows("cpa", "p_own", p_own)
     v_own = finite_rows("cpa", "v_own", v_own)
@@ -59,7 +59,12 @@ def cpa(p_own, v_own, p_obs, v_obs):
     except ValueError:
         raise ValueError(f"cpa: shapes p_own {p_own.shape}, v_own {v_own.shape}, p_obs {p_obs.shape}, "
                          f"v_obs {v_obs.shape}: must broadcast ((3,) or one common (N, 3))") from None
-    t, d = cpa_unchecked(p_own, v_own, p_obs, v_obs)
+    with np.errstate(over="ignore", invalid="ignore"):
+        t, d = cpa_unchecked(p_own, v_own, p_obs, v_obs)
+    if not (np.isfinite(t).all() and np.isfinite(d).all()):
+        big = max(float(np.max(np.abs(a))) for a in (p_own, v_own, p_obs, v_obs))
+        raise ValueError(f"cpa: inputs of magnitude up to {big:.3g} overflow double precision (t_cpa or d_cpa "
+                         f"not finite); positions and velocities must stay well below 1e150")
     if t.ndim == 0:
         return float(t), float(d)
     return t, d

@@ -159,3 +159,12 @@ def test_invariant_under_common_velocity(p1, v1, p2, v2, u):
 @given(vec_p, vec_v, vec_p, vec_v)
 def test_symmetric_between_own_and_obstacle(p1, v1, p2, v2):
     assert cpa(p1, v1, p2, v2) == cpa(p2, v2, p1, v1)
+
+
+def test_finite_inputs_that_overflow_are_an_error_not_nan():
+    from planners import cpa
+
+    with pytest.raises(ValueError, match="overflow double precision"):
+        cpa([1e308, 0.0, 0.0], [1.0, 0.0, 0.0], [-1e308, 0.0, 0.0], [-1.0, 0.0, 0.0])
+    t, d = cpa([1e6, 0.0, 0.0], [-10.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    assert t == pytest.approx(1e5) and d == pytest.approx(0.0, abs=1e-6)

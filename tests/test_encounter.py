@@ -53,7 +53,9 @@ def test_same_seed_same_results_serial_and_two_workers(tmp_path):
     # a run on its own (what ``uavsim run`` does) draws the same numbers as its sweep record
     alone = run_encounter(scenario_from_dict(runs[0].config, check_airframe=False), record=False)
     stored = ra[runs[0].key]["result"]["metrics"]
-    assert json.loads(json.dumps(alone.metrics.as_dict())) == stored
+    from uavsim.info import jsonable
+
+    assert jsonable(alone.metrics.as_dict()) == stored   # non-finite numbers stored as strict-JSON strings
 
 
 def test_uavsim_run_prints_verdict_and_writes_outputs(tmp_path, capsys):

@@ -150,7 +150,7 @@ def test_waypoint_motion_obstacles():
 @pytest.mark.parametrize("setting, message", [
     ("aircraft.wind_mps=[1e6,0,0]", "aircraft.wind_mps = [1000000.0, 0.0, 0.0]: |wind|"),
     ("duration_s=1e12", "duration_s = 1000000000000.0: must be <= 3600"),
-    ("sensors[0].rate_hz=1e9", "sensors[0].rate_hz = 1000000000.0: must be <= 2000"),
+    ("sensors[0].rate_hz=1e9", "sensors[0].rate_hz = 1000000000.0: must be <= 20000"),
     ("aircraft.start_position_m=[0,0,-5]", "above the ground"),
     ("obstacles[0].shape.radius_m=1e300", "obstacles[0].shape.radius_m = 1e+300: must be <= 1000"),
     ("waypoints=[[0,0,100],[0,0,100]]", "waypoints[1] = [0.0, 0.0, 100.0]: repeats the previous waypoint"),

@@ -135,3 +135,23 @@ def test_late_detections_after_predict_update_the_existing_track():
     assert tr.t_s == pytest.approx(199 / RATE_HZ)
     assert tr.position_m[0] == pytest.approx(60.0 - 10.0 * tr.t_s, abs=0.1)
     assert not tr.coasting
+
+
+def test_out_of_order_detections_from_a_second_sensor_never_duplicate_a_track():
+    """A lidar whose returns arrive 0.2 s late, after the radar has updated the track: its stale
+    detections are dropped and counted, not started as a second track at the same place; a late
+    detection of a different obstacle still starts its own track."""
+    rng = np.random.default_rng(21)
+    tm = TrackManager()
+    target = lambda t: np.array([60.0 - 10.0 * t, 1.0, 0.5])  # noqa: E731
+    for k in range(int(2.0 * RATE_HZ)):
+        t = k / RATE_HZ
+        tm.update([radar_detection(rng, t, target(t), np.zeros(3), np.eye(3))])
+        if k % 5 == 0 and t >= 0.2:
+            tm.update([world_detection(rng, t - 0.2, target(t - 0.2), sensor_id="lidar")])
+    assert tm.n_tracks_created == 1 and len(tm.tracks) == 1
+    assert tm.n_out_of_sequence > 0
+    n = tm.n_out_of_sequence
+    t_late = (int(2.0 * RATE_HZ) - 1) / RATE_HZ - 0.2
+    tm.update([world_detection(rng, t_late, np.array([20.0, -30.0, 5.0]), sensor_id="lidar")])
+    assert tm.n_tracks_created == 2 and tm.n_out_of_sequence == n

@@ -507,3 +507,89 @@ def test_view_refuses_an_output_that_overwrites_its_input(tmp_path, capsys):
     assert "must be an .html file" in capsys.readouterr().err
     assert main(["view", "demo", "--rate-hz", "1e9", "--no-serve"]) == 2
     assert "--rate-hz 1e+09: must be in (0, 200] Hz" in capsys.readouterr().err
+
+
+_PARENT = """
+import sys, time
+from uavsim.viewer.server import start_server
+s = start_server(overlay_html="<b>legend</b>")
+print(s.process.pid, s.web_url, flush=True)
+time.sleep(600)
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
+def test_the_server_dies_with_its_parent_however_the_parent_dies(sig, tmp_path):
+    """A parent that starts the loopback server and is then killed (SIGKILL: no atexit, no cleanup)
+    takes the server with it, and leaves no temporary file behind."""
+    import glob
+    import os
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    import time
+
+    before = set(glob.glob(os.path.join(tempfile.gettempdir(), "uavsim_overlay_*")))
+    parent = subprocess.Popen([sys.executable, "-c", _PARENT], stdout=subprocess.PIPE, text=True)
+    try:
+        pid_s, url = parent.stdout.readline().split()
+        server_pid = int(pid_s)
+        os.kill(server_pid, 0)   # running
+        assert set(glob.glob(os.path.join(tempfile.gettempdir(), "uavsim_overlay_*"))) == before
+        parent.send_signal(getattr(signal, sig))
+        parent.wait(timeout=30)
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:
+            try:
+                os.kill(server_pid, 0)
+            except ProcessLookupError:
+                break
+            with open(f"/proc/{server_pid}/stat") as fh:   # a zombie of init counts as gone
+                if fh.read().split(")")[-1].split()[0] == "Z":
+                    break
+            time.sleep(0.1)
+        else:
+            os.kill(server_pid, signal.SIGKILL)
+            pytest.fail(f"the meshcat server {server_pid} outlived its {sig}ed parent")
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+
+
+def test_a_bad_recording_is_a_clear_error_naming_the_file(model, tmp_path, capsys):
+    """Truncated, foreign, pickled and malformed-metadata recordings, and a model that names a local
+    file: each refused with the file's name, never a traceback, never reading the local file."""
+    from uavsim.cli import main
+    from uavsim.viewer.record import RecordingError
+
+    good = _recording(model).save(tmp_path / "good.npz")
+    data = good.read_bytes()
+    cases = {}
+    (tmp_path / "truncated.npz").write_bytes(data[: len(data) // 2])
+    cases["truncated.npz"] = "not a uavsim recording"
+    np.savez(tmp_path / "foreign.npz", a=np.arange(3))
+    cases["foreign.npz"] = "missing t_s"
+    arrays = dict(np.load(good))
+    np.savez(tmp_path / "pickled.npz", **{**arrays, "t_s": np.array([{"x": 1}], dtype=object)})
+    cases["pickled.npz"] = "pickled.npz"
+    np.savez(tmp_path / "badmeta.npz", **{**arrays, "meta_json": np.array("[1, 2")})
+    cases["badmeta.npz"] = "meta_json is not JSON"
+    np.savez(tmp_path / "nokey.npz", **{k: v for k, v in arrays.items() if k != "t_s"})
+    cases["nokey.npz"] = "missing t_s"
+    for name, msg in cases.items():
+        with pytest.raises(RecordingError, match=msg):
+            load_recording(tmp_path / name)
+        assert main(["view", str(tmp_path / name), "--export", str(tmp_path / "x.html"), "--no-serve"]) == 2
+        err = capsys.readouterr().err
+        assert name in err and "Traceback" not in err, err
+    np.savez(tmp_path / "zones.npz", **{**arrays, "meta_json": np.array('{"zones": [{"radius_m": "x", "bad": 1}]}')})
+    assert main(["view", str(tmp_path / "zones.npz"), "--export", str(tmp_path / "x.html"), "--no-serve"]) == 2
+    assert "meta.zones[0]" in capsys.readouterr().err
+    secret = tmp_path / "secret.obj"
+    secret.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    evil = SCENE_XML.replace("<asset>", f'<asset><mesh name="leak" file="{secret}"/>') if "<asset>" in SCENE_XML \
+        else SCENE_XML.replace("<worldbody>", f'<asset><mesh name="leak" file="{secret}"/></asset><worldbody>')
+    np.savez(tmp_path / "evil.npz", **{**arrays, "model_xml": np.array(evil)})
+    assert main(["view", str(tmp_path / "evil.npz"), "--export", str(tmp_path / "evil.html"), "--no-serve"]) == 2
+    assert "self-contained" in capsys.readouterr().err and not (tmp_path / "evil.html").exists()

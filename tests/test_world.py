@@ -92,3 +92,25 @@ def test_repeated_builds_share_the_assembled_xml_and_fly_identically():
     other = scenario_from_dict(set_path(scenario_to_dict(s), "obstacles[0].position_m", [0.0, 310.0, 100.0]))
     run_encounter(other, record=False)
     assert len(w._ASSEMBLED) == 2  # another world, another entry
+
+
+def test_a_bad_world_file_is_a_clear_error_naming_the_file(tmp_path):
+    path = write_world(OBS, tmp_path / "w.xml")
+    text = path.read_text()
+    (tmp_path / "truncated.xml").write_text(text[: len(text) // 2])
+    with pytest.raises(ValueError, match=r"world file .*truncated\.xml.*not a readable MJCF world"):
+        load_obstacles(tmp_path / "truncated.xml")
+    import json
+    import re
+
+    m = re.search(r'data="([^"]*)"', text)
+    import html
+
+    truth = json.loads(html.unescape(m.group(1)))
+    del truth[1]["motion"]
+    bad = text.replace(m.group(1), html.escape(json.dumps(truth), quote=True))
+    (tmp_path / "nomotion.xml").write_text(bad)
+    with pytest.raises(ValueError, match=r"nomotion\.xml.*obstacle truth \[1\]: missing 'motion'"):
+        load_obstacles(tmp_path / "nomotion.xml")
+    with pytest.raises(ValueError, match="no such file"):
+        load_obstacles(tmp_path / "missing.xml")

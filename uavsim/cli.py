@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from typing import Callable
@@ -33,9 +34,19 @@ def subcommand(name: str, help: str):
     return deco
 
 
+def _duration(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a number of seconds") from None
+    if not (0.0 < v <= 3600.0):
+        raise argparse.ArgumentTypeError(f"{v:g}: must be in (0, 3600] s")
+    return v
+
+
 @subcommand("demo", "fly a short headless demo (a 90-deg course change and a climb) and print the result")
 def _demo(parser: argparse.ArgumentParser):
-    parser.add_argument("--duration", type=float, default=40.0, help="flight time [s] (default 40)")
+    parser.add_argument("--duration", type=_duration, default=40.0, help="flight time [s] (default 40, at most 3600)")
     parser.add_argument("--out", default=None, help="folder to write trajectory.csv into (optional)")
 
     def run(args: argparse.Namespace) -> int:
@@ -116,6 +127,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"uavsim {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:   # the reader of stdout went away (uavsim run ... | head)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except _REFUSALS as exc:
         if args.debug:
             raise

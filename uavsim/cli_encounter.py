@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+from uavsim.info import jsonable
 from uavsim.scenario import ScenarioError, load_scenario, scenario_to_dict
 
 
@@ -95,7 +96,10 @@ def writable_dir(path: str, option: str) -> Path:
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ValueError(f"{option} {path}: exists and is not a folder (give a folder for the output files)")
-    p.mkdir(parents=True, exist_ok=True)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(f"{option} {path}: cannot create the folder ({exc.strerror})") from None
     if not os.access(p, os.W_OK | os.X_OK):
         raise PermissionError(f"{option} {path}: folder is not writable")
     return p
@@ -107,7 +111,10 @@ def writable_file(path: str, option: str) -> Path:
     if p.is_dir():
         raise ValueError(f"{option} {path}: is a folder; give a file name")
     parent = p.parent if str(p.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(f"{option} {path}: cannot create its folder {parent} ({exc.strerror})") from None
     if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise PermissionError(f"{option} {path}: not writable")
     return p
@@ -161,7 +168,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         out = write_outputs(result, args.out)
         print(f"\nwrote {', '.join(p.name for p in out)} to {args.out}")
     if args.json:
-        print(json.dumps(result.metrics.as_dict(), indent=2))
+        print(json.dumps(jsonable(result.metrics.as_dict()), indent=2, allow_nan=False))
     return 1 if (args.fail_on_collision and result.metrics.collision) else 0
 
 
@@ -193,7 +200,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
         # Validate every run before starting (a bad --set value fails now, naming the key) and
         # key it by its full resolved config (defaults filled in, numbers as floats).
-        runs = [RunSpec(scenario_to_dict(scenario_from_dict(r.config, check_airframe=False)), r.label)
+        # (mount sites included, as uavsim run does); an airspeed the airframe cannot fly is refused per
+        # run when the run comes up, and recorded as that run's result.
+        runs = [RunSpec(scenario_to_dict(scenario_from_dict(r.config, check_airframe=True)), r.label)
                 for r in grid_runs(bases, grid, repeat=args.repeat)]
     except (ScenarioError, ValueError, OSError, RecursionError) as exc:
         print(f"uavsim sweep: {exc if not isinstance(exc, RecursionError) else 'scenario nested too deeply'}",
@@ -210,9 +219,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     records = ordered_results(runs, args.out)
     metrics = [r["result"]["metrics"] for r in records if "metrics" in r.get("result", {})]
     agg = aggregate(metrics) if metrics else {"runs": len(records)}
+    refused = [r for r in records if r.get("result", {}).get("status") == "refused"]
     print(f"sweep: {summary.total} runs ({summary.already_done} already in {args.out}, "
-          f"{summary.executed} run now in {wall:.1f} s, backend {args.backend})")
-    print(json.dumps(agg, indent=2))
+          f"{summary.executed} run now in {wall:.1f} s, backend {args.backend}); "
+          f"{len(refused)} refused as infeasible")
+    for r in refused[:5]:
+        print(f"  refused {r['label']}: {r['result']['message']}")
+    print(json.dumps(jsonable(agg), indent=2, allow_nan=False))
     return 0
 
 

@@ -84,7 +84,7 @@ from uavsim.metrics import ObstacleTruth, RunMetrics, compute_metrics  # noqa: E
 from uavsim.obstacles import Obstacle, Shape  # noqa: E402
 from uavsim.runner import Runner, SimulationError  # noqa: E402
 from uavsim.info import jsonable, provenance  # noqa: E402
-from uavsim.scenario import (Scenario, config_hash, initial_course_rad, scenario_from_dict,  # noqa: E402
+from uavsim.scenario import (Scenario, ScenarioError, config_hash, initial_course_rad, scenario_from_dict,  # noqa: E402
                              scenario_to_dict, seed_sequence)
 from uavsim.scenario_flight import FlightScenario  # noqa: E402
 from uavsim.laser_kernel import CULL_EPS_M, laser_tick_geometry  # noqa: E402
@@ -260,7 +260,29 @@ def zone_policy(s: Scenario) -> ZonePolicy:
                       lead_factor=p.lead_factor, detection_radius_m=p.detection_radius_m)
 
 
+# FlightScenario's field -> the scenario's, so that a refusal names what the user wrote
+_FLIGHT_FIELDS = {"FlightScenario.initial_airspeed_mps": "aircraft.airspeed_mps",
+                  "FlightScenario.bank_limit_deg": "aircraft.bank_max_deg",
+                  "FlightScenario.roll_rate_limit_dps": "aircraft.roll_rate_limit_dps",
+                  "FlightScenario.airframe": "aircraft.airframe",
+                  "FlightScenario.physics_dt_s": "simulation.physics_dt_s",
+                  "FlightScenario.control_rate_hz": "simulation.control_rate_hz",
+                  "FlightScenario.log_rate_hz": "simulation.log_rate_hz"}
+
+
 def flight_scenario(s: Scenario) -> FlightScenario:
+    """The flight core's scenario of an encounter; a value the airframe cannot fly (an airspeed outside
+    its band at this bank limit) raises ScenarioError naming the scenario's field."""
+    try:
+        return _flight_scenario(s)
+    except ValueError as exc:
+        msg = str(exc)
+        for a, b in _FLIGHT_FIELDS.items():
+            msg = msg.replace(a, b)
+        raise ScenarioError(msg) from None
+
+
+def _flight_scenario(s: Scenario) -> FlightScenario:
     sim = s.simulation
     return FlightScenario(
         airframe=s.aircraft.airframe, initial_position_m=tuple(s.aircraft.start_position_m),
@@ -683,6 +705,7 @@ class EncounterResult:
     timing_s: dict[str, float] = field(default_factory=dict)
     calls: dict[str, int] = field(default_factory=dict)
     cpu_time_s: float = math.nan  # process CPU time of Runner.run (robust to other load on the machine)
+    n_out_of_sequence: int = 0  # detections older than their track's last update, dropped by the tracker
 
     @property
     def real_time_factor(self) -> float:
@@ -786,15 +809,22 @@ def run_encounter(s: Scenario, seeds: np.random.SeedSequence | None = None, *, r
                            tracks=loop.track_rows, n_detections=loop.n_detections,
                            n_tracks=loop.tracker.n_tracks_created, sim_time_s=runner.time_s, wall_time_s=wall,
                            terminated=terminated, timing_s=dict(timer.seconds), calls=dict(timer.calls),
-                           cpu_time_s=cpu)
+                           cpu_time_s=cpu, n_out_of_sequence=loop.tracker.n_out_of_sequence)
 
 
 def run_config(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str, Any]:
-    """The sweep run function: plain scenario data -> JSON-able metrics (no wall times)."""
+    """The sweep run function: plain scenario data -> JSON-able metrics (no wall times).
+
+    A configuration the airframe cannot fly is that run's result, ``{"status": "refused", "message"}``,
+    not the end of the sweep; a flown run is ``{"status": "ok", "metrics", ...}``."""
     s = scenario_from_dict(config, check_airframe=False)
+    try:
+        flight_scenario(s)
+    except ScenarioError as exc:
+        return {"status": "refused", "message": str(exc)}
     r = run_encounter(s, seeds, record=False)
-    return {"metrics": r.metrics.as_dict(), "terminated": r.terminated, "sim_time_s": r.sim_time_s,
-            "n_detections": r.n_detections, "n_tracks": r.n_tracks}
+    return {"status": "ok", "metrics": r.metrics.as_dict(), "terminated": r.terminated, "sim_time_s": r.sim_time_s,
+            "n_detections": r.n_detections, "n_tracks": r.n_tracks, "n_out_of_sequence": r.n_out_of_sequence}
 
 
 # --------------------------------------------------------------------------
@@ -848,7 +878,8 @@ def write_outputs(result: EncounterResult, out_dir: str | Path) -> list[Path]:
     doc = {"scenario": result.scenario.name, "seed": result.scenario.seed, "verdict": result.metrics.verdict(),
            "terminated": result.terminated, "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
            "real_time_factor": result.real_time_factor, "n_detections": result.n_detections,
-           "n_tracks": result.n_tracks, "metrics": result.metrics.as_dict(), "timing_s": result.timing_s,
+           "n_tracks": result.n_tracks, "n_out_of_sequence": result.n_out_of_sequence,
+           "metrics": result.metrics.as_dict(), "timing_s": result.timing_s,
            "provenance": provenance(config_hash(scenario_to_dict(result.scenario)), result.scenario.seed)}
     met.write_text(json.dumps(jsonable(doc), indent=2, allow_nan=False) + "\n")
     return [traj, det, trk, met]

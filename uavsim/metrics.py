@@ -259,6 +259,9 @@ class RunMetrics:
     first_detection_range_m: float  # smallest over obstacles detected; nan if none
     first_detection_ranges_m: tuple[float, ...] = field(default=())  # per obstacle, nan if never
     t_first_collision_s: float = math.nan  # first entry into a collision zone; nan if none
+    # False when the run ended before any obstacle's closest approach (every separation still falling
+    # at the last sample, none within the safety zone): nothing was avoided yet
+    encounter_complete: bool = True
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -270,6 +273,8 @@ class RunMetrics:
             return "COLLISION"
         if self.close_call:
             return "AVOIDED (close call: safety zone breached)"
+        if not self.encounter_complete:
+            return "NO ENCOUNTER (the run ended before any obstacle's closest approach)"
         return "AVOIDED"
 
 
@@ -312,6 +317,8 @@ def compute_metrics(
     if collision:  # after contact MuJoCo's collision dynamics, not the autopilot, set the attitude
         roll = roll[t <= t_hit]
     close = (not collision) and bool(seps) and min_sep <= zones.safety_margin_m
+    # an obstacle's closest approach is behind the aircraft once its separation stopped falling
+    complete = collision or close or any(len(sp) > 1 and int(np.argmin(sp)) < len(sp) - 1 for sp in seps)
     fit = fitness_eq_8_1(t, seps, zones.collision_margin_m, zones.safety_margin_m, instant_s)
     dev = path_deviation(pos, waypoints)
     returned, _, ttr = return_to_path(t, dev, path_tolerance_m)
@@ -346,6 +353,7 @@ def compute_metrics(
         time_to_return_s=ttr,
         first_detection_range_m=min(finite) if finite else math.nan,
         first_detection_ranges_m=tuple(ranges),
+        encounter_complete=bool(complete),
     )
 
 
@@ -370,6 +378,7 @@ def aggregate(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return {
         "runs": n,
         "collisions": int(sum(bool(r["collision"]) for r in runs)),
+        "no_encounter": int(sum(not r.get("encounter_complete", True) for r in runs)),
         "close_calls": int(sum(bool(r["close_call"]) for r in runs)),
         "failure_rate": float(np.mean([bool(r["collision"]) for r in runs])),
         "close_call_rate": float(np.mean([bool(r["close_call"]) for r in runs])),

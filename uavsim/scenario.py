@@ -80,6 +80,7 @@ def F(default: Any = dataclasses.MISSING, **kw: Any) -> Any:
 
 MAX_DURATION_S = 3600.0   # a run's logs are held in memory (50 Hz rows): an hour is ~20 MB
 MAX_OBSTACLES = 1000      # per-obstacle work every radar update; the benchmarks go to 200
+MAX_SCENARIO_BYTES = 4_000_000   # 1000 obstacles of a few hundred bytes each, with room to spare
 MAX_COORDINATE_M = 1e6    # positions within 1000 km of the origin (double precision to well below a mm)
 MAX_WIND_FRACTION = 0.9   # |wind| below 0.9 airspeed: the aircraft can make headway against it
 
@@ -206,7 +207,7 @@ class SensorConfig:
     mount: str = F()
     azimuth_deg: float = F(0.0, lo=-180.0, hi=180.0)
     elevation_deg: float = F(0.0, lo=-90.0, hi=90.0)
-    rate_hz: float = F(0.0, lo=0.0, hi=2000.0)  # 10 updates per physics step at most
+    rate_hz: float = F(0.0, lo=0.0, hi=20000.0)  # a lidar fires ray by ray: 100 per physics step at most
     noise: bool = F(True)
     max_range_m: float = F(0.0, lo=0.0, hi=10000.0)
     fov_h_deg: float = F(0.0, lo=0.0, hi=360.0)
@@ -616,10 +617,22 @@ def scenario_from_dict(data: dict[str, Any], *, check_airframe: bool = True) -> 
 def load_scenario(path: str | Path, *, check_airframe: bool = True) -> Scenario:
     """Read a scenario TOML file; errors name the file and the key path."""
     p = Path(path)
+    if p.is_dir():
+        raise ScenarioError(f"scenario {p}: is a folder; give a scenario TOML file")
+    if not p.is_file():
+        raise ScenarioError(f"scenario {p}: no such file")
+    size = p.stat().st_size
+    if size > MAX_SCENARIO_BYTES:
+        raise ScenarioError(f"scenario {p}: {size / 1e6:.1f} MB: at most {MAX_SCENARIO_BYTES / 1e6:g} MB "
+                            f"(a scenario holds at most {MAX_OBSTACLES} obstacles)")
     try:
-        data = tomllib.loads(p.read_text())
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"scenario {p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: not valid TOML ({exc})") from exc
+    except RecursionError:
+        raise ScenarioError(f"scenario {p}: nested too deeply to be a scenario") from None
     try:
         return scenario_from_dict(data, check_airframe=check_airframe)
     except ScenarioError as exc:

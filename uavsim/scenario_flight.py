@@ -13,6 +13,9 @@ from dataclasses import dataclass
 from planners.command import Command
 
 
+MAX_LOG_ROWS = 1e6   # the trajectory log is held in memory: 28 float64 columns, 224 MB at this size
+
+
 @dataclass(frozen=True)
 class FlightScenario:
     """One flight.
@@ -62,6 +65,11 @@ class FlightScenario:
             v = getattr(self, fname)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"{n}.{fname} = {v!r}: must be a finite number > 0")
+        rows = self.duration_s * self.log_rate_hz
+        if rows > MAX_LOG_ROWS:
+            raise ValueError(f"{n}.duration_s = {self.duration_s!r}: at {self.log_rate_hz:g} Hz its trajectory log "
+                             f"would hold {rows:.3g} rows ({rows * 224 / 1e9:.3g} GB in memory); at most "
+                             f"{MAX_LOG_ROWS:.0e} rows, e.g. {MAX_LOG_ROWS / self.log_rate_hz:g} s at this log rate")
         if not math.isfinite(self.initial_course_deg):
             raise ValueError(f"{n}.initial_course_deg = {self.initial_course_deg!r}: must be finite")
         if not (0.0 < self.bank_limit_deg < 80.0):

@@ -39,7 +39,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from uavsim.info import provenance, versions_differ
+from uavsim.info import jsonable, provenance, versions_differ
 from uavsim.scenario import ScenarioError, canonical_json, config_hash, seed_sequence_for, set_path
 
 class BackendUnavailable(RuntimeError):
@@ -193,7 +193,7 @@ class _Appender:
                                     f"finish or give another --out") from None
 
     def write(self, record: dict[str, Any]) -> None:
-        self._fh.write(json.dumps(record, sort_keys=True, allow_nan=True) + "\n")
+        self._fh.write(json.dumps(jsonable(record), sort_keys=True, allow_nan=False) + "\n")
         self._fh.flush()
         os.fsync(self._fh.fileno())
 
@@ -261,8 +261,9 @@ def execute_run(run_fn: str | RunFn, config: dict[str, Any]) -> tuple[str, dict[
     fn = resolve_run_fn(run_fn)
     t0 = time.perf_counter()
     result = fn(config, run_seed_sequence(config))
-    # Round trip through JSON so every backend returns exactly what is stored.
-    result = json.loads(json.dumps(result, sort_keys=True, allow_nan=True))
+    # Round trip through JSON so every backend returns exactly what is stored (non-finite numbers as the
+    # strings "nan", "inf", "-inf": strict JSON has no NaN/Infinity tokens; float() reads them back).
+    result = json.loads(json.dumps(jsonable(result), sort_keys=True, allow_nan=False))
     key = config_hash(config)
     return key, result, time.perf_counter() - t0, provenance(key, config.get("seed"))
 

@@ -122,12 +122,34 @@ def _plain_xml(root: mjcf.RootElement) -> str:
 
 
 def load_obstacles(path) -> tuple[Obstacle, ...]:
-    """The obstacle truth stored in a world MJCF file."""
-    root = mjcf.from_path(str(path))
+    """The obstacle truth stored in a world MJCF file (ValueError naming the file and the entry if the
+    file is not a readable world: malformed XML, no truth, a truth entry with missing fields)."""
+    where = f"world file {str(path)!r}"
+    if not Path(path).is_file():
+        raise ValueError(f"{where}: no such file")
+    try:
+        root = mjcf.from_path(str(path))
+    except Exception as exc:   # lxml's syntax errors, dm_control's schema errors: all mean "not a world"
+        raise ValueError(f"{where}: not a readable MJCF world ({type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())[:300]})") from None
     text = root.find("text", TRUTH_TEXT_NAME)
     if text is None:
-        raise ValueError(f"load_obstacles path = {str(path)!r}: has no <text name={TRUTH_TEXT_NAME!r}> truth")
-    return tuple(Obstacle.from_dict(d) for d in json.loads(text.data))
+        raise ValueError(f"{where}: has no <text name={TRUTH_TEXT_NAME!r}> truth")
+    try:
+        entries = json.loads(text.data)
+    except (json.JSONDecodeError, TypeError) as exc:
+        raise ValueError(f"{where}: its obstacle truth is not JSON ({exc})") from None
+    if not isinstance(entries, list):
+        raise ValueError(f"{where}: its obstacle truth must be a JSON list, not {type(entries).__name__}")
+    out = []
+    for i, d in enumerate(entries):
+        try:
+            out.append(Obstacle.from_dict(d))
+        except KeyError as exc:
+            raise ValueError(f"{where}: obstacle truth [{i}]: missing {exc}") from None
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise ValueError(f"{where}: obstacle truth [{i}]: {exc}") from None
+    return tuple(out)
 
 
 def _load_airframe(airframe) -> mjcf.RootElement:

@@ -132,6 +132,7 @@ class TrackManager:
         self._next_id = 1
         self.t_s = -math.inf
         self.n_tracks_created = 0
+        self.n_out_of_sequence = 0   # detections older than a track's last update, dropped (see update)
 
     def predict(self, t_s: float) -> None:
         """Advance the tracker clock to t_s [s]: ``tracks`` then reports states predicted to t_s.
@@ -146,7 +147,11 @@ class TrackManager:
         self._prune()
 
     def update(self, detections: list[Detection]) -> None:
-        """Fold in detections (any number, any sensors); grouped by t_s, oldest first."""
+        """Fold in detections (any number, any sensors); grouped by t_s, oldest first.
+
+        A detection stamped before a track's last update (a slower or later sensor) that falls in
+        that track's exclusion gate is dropped and counted (``n_out_of_sequence``): the filters do
+        not retrodict, and it must not start a second track on the same obstacle."""
         if len(detections) == 1:
             self._update_group(float(detections[0].t_s), detections)
             return
@@ -157,6 +162,11 @@ class TrackManager:
             self._update_group(t, groups[t])
 
     def _update_group(self, t: float, dets: list[Detection]) -> None:
+        newer = [e for e in self._entries if e.filter.t_s > t]
+        if newer:   # out of sequence: older than some track's last update (a late sensor)
+            dets = [d for d in dets if not self._explained_by_newer(newer, d, t)]
+            if not dets:
+                return
         live = [e for e in self._entries if e.filter.t_s <= t]
         if len(dets) == 1 and all([isinstance(e.filter, _CARTESIAN) for e in live]):
             self._update_one(t, live, dets[0])
@@ -240,6 +250,34 @@ class TrackManager:
             if not any(v <= excl for v in d2):
                 self._start(det)
         self._prune()
+
+    def _explained_by_newer(self, newer: list[_Entry], det: Detection, t: float) -> bool:
+        """Whether an out-of-sequence detection (stamped t, before the last update of the ``newer``
+        tracks) falls inside the exclusion gate of one of them, its state propagated back to t by the
+        constant-velocity model (no retrodiction: such a detection is dropped and counted in
+        ``n_out_of_sequence``, never allowed to start a second track on the same obstacle). A
+        detection that no Cartesian gate can judge (a camera's) is dropped and counted too."""
+        if det.frame is Frame.SPHERICAL:
+            z, R = world_mucm(det)
+        elif det.frame in (Frame.WORLD, Frame.WORLD_STATE):
+            z = check_finite("TrackManager", "detection.value", det.value)[:3]
+            R = check_spd("TrackManager", "detection.covariance", det.covariance)[:3, :3]
+        else:
+            self.n_out_of_sequence += 1
+            return True
+        excl = chi2_threshold(self.exclusion_probability, 3)
+        for e in newer:
+            x, P = getattr(e.filter, "x", None), getattr(e.filter, "P", None)
+            if x is None or np.shape(x) != (6,):
+                continue
+            dt = e.filter.t_s - t
+            pos = x[:3] - dt * x[3:]
+            Ppp = P[:3, :3] - dt * (P[:3, 3:] + P[3:, :3]) + dt * dt * P[3:, 3:]
+            nu = z - pos
+            if float(nu @ np.linalg.solve(Ppp + R, nu)) <= excl:
+                self.n_out_of_sequence += 1
+                return True
+        return False
 
     def _join_new_track(self, new: list[_Entry], det: Detection) -> bool:
         """A detection of this batch near a track started from an earlier one of the batch joins it."""

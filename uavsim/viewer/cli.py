@@ -50,7 +50,14 @@ def view_recording(args) -> int:
     from .record import load_recording
     from .replay import export_html, replay_live
 
-    rec = load_recording(args.target)
+    from .record import RecordingError
+
+    try:
+        rec = load_recording(args.target)
+        zones, frusta = _overlays_from_meta(rec.meta)
+    except (RecordingError, ValueError) as exc:
+        print(f"uavsim view: {exc}", file=sys.stderr)
+        return 2
     if args.model:
         model = mujoco.MjModel.from_xml_path(str(args.model))
     else:
@@ -60,7 +67,6 @@ def view_recording(args) -> int:
             print(f"uavsim view: {exc} (use --model PATH)", file=sys.stderr)
             return 2
     options = _replay_options(args, rec)
-    zones, frusta = _overlays_from_meta(rec.meta)
     if args.export:
         t0 = time.perf_counter()
         path = export_html(args.export, model, rec, options, zones=zones, frusta=frusta)
@@ -98,11 +104,25 @@ def _overlays_meta(zones, frusta) -> dict:
 
 
 def _overlays_from_meta(meta: dict):
+    """Zones and frusta stored in a recording's metadata (ValueError naming the entry if malformed)."""
     from .replay import Frustum, Zone
 
-    zones = [Zone(**{**z, "center_m": tuple(z["center_m"]) if z.get("center_m") is not None else None})
-             for z in meta.get("zones", [])]
-    frusta = [Frustum(**{**f, "mount": tuple(map(tuple, f["mount"]))}) for f in meta.get("frusta", [])]
+    zones, frusta = [], []
+    for key, cls, out in (("zones", Zone, zones), ("frusta", Frustum, frusta)):
+        items = meta.get(key, [])
+        if not isinstance(items, list):
+            raise ValueError(f"recording meta.{key} = {type(items).__name__}: must be a list of objects")
+        for i, item in enumerate(items):
+            try:
+                if not isinstance(item, dict):
+                    raise TypeError(f"{type(item).__name__}, not an object")
+                if key == "zones":
+                    c = item.get("center_m")
+                    out.append(cls(**{**item, "center_m": tuple(c) if c is not None else None}))
+                else:
+                    out.append(cls(**{**item, "mount": tuple(map(tuple, item["mount"]))}))
+            except (TypeError, ValueError, KeyError) as exc:
+                raise ValueError(f"recording meta.{key}[{i}]: {exc}") from None
     return zones, frusta
 
 
@@ -212,12 +232,16 @@ def check_view_args(args: argparse.Namespace) -> None:
 
 def cmd_view(args: argparse.Namespace) -> int:
     """Dispatch on the target: a ``.npz`` recording or a scenario file."""
-    target = Path(args.target)
     try:
         check_view_args(args)
-    except ValueError as exc:
+        if args.target != "demo" and not Path(args.target).exists():
+            from uavsim.cli_encounter import resolve_scenario
+
+            args.target = str(resolve_scenario(args.target))   # a shipped scenario's name
+    except (ValueError, FileNotFoundError) as exc:
         print(f"uavsim view: {exc}", file=sys.stderr)
         return 2
+    target = Path(args.target)
     if args.target == "demo":
         return view_demo(args)
     if not target.exists():

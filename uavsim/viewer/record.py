@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import math
 from pathlib import Path
 
@@ -123,7 +124,11 @@ class Recording:
         if not self.model_xml:
             raise ValueError("Recording.model_xml = '': this recording does not carry its model; "
                              "pass the MJCF model explicitly")
-        return mujoco.MjModel.from_xml_string(self.model_xml)
+        check_self_contained(self.model_xml)
+        try:
+            return mujoco.MjModel.from_xml_string(self.model_xml)
+        except ValueError as exc:
+            raise ValueError(f"Recording.model_xml: not a valid MuJoCo model ({' '.join(str(exc).split())})") from None
 
     @property
     def duration_s(self) -> float:
@@ -159,23 +164,78 @@ class Recording:
         return path
 
 
+class RecordingError(ValueError):
+    """A file that is not a readable uavsim recording (the message names the file and what is wrong)."""
+
+
+_REQUIRED = ("t_s", "body_names", "body_pos_m", "body_quat_wxyz", "track_frame", "track_id", "track_pos_m",
+             "track_cov_m2", "shape_t_s", "shape_id", "shape_offset_frame", "shape_offset_id", "shape_offset_m",
+             "ray_t_s", "ray_origin_m", "ray_hit_m", "planned_path_m", "meta_json")
+
+
+_FILE_REFERENCE = re.compile(r"\b(file|meshdir|texturedir|assetdir)\s*=", re.IGNORECASE)
+
+
+def check_self_contained(model_xml: str) -> None:
+    """A recording's model may only use what it carries: an MJCF that names a file on this machine
+    (a mesh, texture, height field or include) is refused, so that replaying or exporting an untrusted
+    recording never reads (and embeds) local files."""
+    m = _FILE_REFERENCE.search(model_xml)
+    if m:
+        line = model_xml.count("\n", 0, m.start()) + 1
+        raise ValueError(f"Recording.model_xml line {line}: '{m.group(1)}=' names a file outside the recording; "
+                         f"a recording's model must be self-contained (meshes inline, as uavsim writes them)")
+
+
 def load_recording(path) -> Recording:
-    """Read a recording written by :meth:`Recording.save`."""
-    with np.load(Path(path), allow_pickle=False) as z:
-        n_shapes = len(z["shape_t_s"])
-        return Recording(
-            t_s=z["t_s"], body_names=tuple(z["body_names"].tolist()),
-            body_pos_m=z["body_pos_m"], body_quat_wxyz=z["body_quat_wxyz"],
-            track_frame=z["track_frame"], track_id=z["track_id"],
-            track_pos_m=z["track_pos_m"], track_cov_m2=z["track_cov_m2"],
-            shape_t_s=z["shape_t_s"], shape_id=z["shape_id"],
-            shape_vertices=tuple(z[f"shape_vertices_{i}"] for i in range(n_shapes)),
-            shape_faces=tuple(z[f"shape_faces_{i}"] for i in range(n_shapes)),
-            shape_offset_frame=z["shape_offset_frame"], shape_offset_id=z["shape_offset_id"],
-            shape_offset_m=z["shape_offset_m"],
-            ray_t_s=z["ray_t_s"], ray_origin_m=z["ray_origin_m"], ray_hit_m=z["ray_hit_m"],
-            planned_path_m=z["planned_path_m"], meta=json.loads(str(z["meta_json"])),
-            model_xml=str(z["model_xml"]) if "model_xml" in z.files else "")
+    """Read a recording written by :meth:`Recording.save`. A recording is untrusted input: a file that
+    is not one (truncated, another .npz, pickled objects, bad metadata) raises ``RecordingError``
+    naming the file and the problem; nothing in it is unpickled."""
+    import zipfile
+
+    p = Path(path)
+    where = f"recording {p}"
+    try:
+        z = np.load(p, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise RecordingError(f"{where}: not a uavsim recording (an .npz written by uavsim view --record): "
+                             f"{type(exc).__name__}: {exc}") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise RecordingError(f"{where}: a single .npy array, not a uavsim recording (.npz)")
+    try:
+        with z:
+            missing = [k for k in _REQUIRED if k not in z.files]
+            if missing:
+                raise RecordingError(f"{where}: not a uavsim recording: missing {', '.join(missing)}")
+            n_shapes = len(z["shape_t_s"])
+            for i in range(n_shapes):
+                for k in (f"shape_vertices_{i}", f"shape_faces_{i}"):
+                    if k not in z.files:
+                        raise RecordingError(f"{where}: missing {k} ({n_shapes} shapes listed)")
+            try:
+                meta = json.loads(str(z["meta_json"]))
+            except json.JSONDecodeError as exc:
+                raise RecordingError(f"{where}: meta_json is not JSON ({exc})") from None
+            if not isinstance(meta, dict):
+                raise RecordingError(f"{where}: meta_json = {type(meta).__name__}: must be a JSON object")
+            return Recording(
+                t_s=z["t_s"], body_names=tuple(z["body_names"].tolist()),
+                body_pos_m=z["body_pos_m"], body_quat_wxyz=z["body_quat_wxyz"],
+                track_frame=z["track_frame"], track_id=z["track_id"],
+                track_pos_m=z["track_pos_m"], track_cov_m2=z["track_cov_m2"],
+                shape_t_s=z["shape_t_s"], shape_id=z["shape_id"],
+                shape_vertices=tuple(z[f"shape_vertices_{i}"] for i in range(n_shapes)),
+                shape_faces=tuple(z[f"shape_faces_{i}"] for i in range(n_shapes)),
+                shape_offset_frame=z["shape_offset_frame"], shape_offset_id=z["shape_offset_id"],
+                shape_offset_m=z["shape_offset_m"],
+                ray_t_s=z["ray_t_s"], ray_origin_m=z["ray_origin_m"], ray_hit_m=z["ray_hit_m"],
+                planned_path_m=z["planned_path_m"], meta=meta,
+                model_xml=str(z["model_xml"]) if "model_xml" in z.files else "")
+    except RecordingError:
+        raise
+    except (ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        # a truncated member, an object array (pickle refused), an array of the wrong shape or type
+        raise RecordingError(f"{where}: {type(exc).__name__}: {' '.join(str(exc).split())}") from None
 
 
 def attitude_to_quat_wxyz(roll_rad, pitch_rad, heading_rad) -> np.ndarray:

@@ -46,6 +46,38 @@ class ServerProcess:
                 self.process.wait()
 
 
+def _die_with_parent() -> None:
+    """In the child, before exec (Linux): SIGTERM when the parent dies, however it dies (SIGKILL
+    included). Elsewhere the server's own parent watch (``--parent-pid``) does it."""
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)   # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+
+def _watch_parent(parent_pid: int, loop, period_s: float = 0.5) -> None:
+    """Stop this server's event ``loop`` once ``parent_pid`` is gone (re-parented or not alive)."""
+    import tornado.ioloop
+
+    def check() -> None:
+        alive = os.getppid() == parent_pid
+        if alive:
+            try:
+                os.kill(parent_pid, 0)
+            except ProcessLookupError:
+                alive = False
+            except PermissionError:
+                pass
+        if not alive:
+            loop.stop()
+
+    tornado.ioloop.PeriodicCallback(check, period_s * 1000.0).start()
+
+
 def _free_port() -> int:
     import socket
 
@@ -79,13 +111,14 @@ def start_server(zmq_port: int | None = None, web_port: int | None = None,
         fd, overlay_file = tempfile.mkstemp(prefix="uavsim_overlay_", suffix=".html")
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(overlay_html)
-        args += ["--overlay-file", overlay_file]
+        args += ["--overlay-file", overlay_file]   # the server reads it, then deletes it
+    args += ["--parent-pid", str(os.getpid())]
     env = dict(os.environ)
     # Make the package importable from a source checkout too.
     here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env=env, start_new_session=True)
+                            env=env, start_new_session=True, preexec_fn=_die_with_parent)
     urls: dict[str, str] = {}
     deadline = time.monotonic() + timeout_s
     while len(urls) < 2:
@@ -101,8 +134,6 @@ def start_server(zmq_port: int | None = None, web_port: int | None = None,
     page = urls["web_url"].replace("/static/", "/uavsim/") if overlay_html else urls["web_url"]
     handle = ServerProcess(process=proc, zmq_url=urls["zmq_url"], web_url=urls["web_url"], page_url=page)
     atexit.register(handle.stop)
-    if overlay_file is not None:
-        atexit.register(lambda: os.path.exists(overlay_file) and os.remove(overlay_file))
     return handle
 
 
@@ -162,13 +193,24 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description="meshcat server bound to 127.0.0.1 only")
     parser.add_argument("--zmq-port", type=int, required=True)
     parser.add_argument("--web-port", type=int, required=True)
-    parser.add_argument("--overlay-file", default=None, help="HTML shown in a box on the /uavsim/ page")
+    parser.add_argument("--overlay-file", default=None,
+                        help="HTML shown in a box on the /uavsim/ page (a temporary file: deleted once read)")
+    parser.add_argument("--parent-pid", type=int, default=None, help="exit when this process is gone")
     args = parser.parse_args(argv)
     overlay = ""
     if args.overlay_file:
         with open(args.overlay_file, encoding="utf-8") as fh:
             overlay = fh.read()
+        os.remove(args.overlay_file)   # nothing left behind, however this server or its parent ends
+    import signal
+
+    def _terminate(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _terminate)
     bridge = _make_bridge(args.zmq_port, args.web_port, overlay)
+    if args.parent_pid is not None:
+        _watch_parent(args.parent_pid, bridge.ioloop)
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
     try:
