@@ -2,7 +2,7 @@
 
     python -m experiments.benchmark_closed_loop [--out DIR] [--quick] [--repeats N]
 
-The standard encounter is ``experiments/scenarios/standard.toml``: one
+The standard encounter is ``uavsim/scenarios/standard.toml``: one
 uSharp Patch radar (90 Hz) and two LW20/C lasers (388 Hz), five obstacles,
 the track manager (line-of-sight EKF), superellipsoid fitting (0.5 Hz per
 track budget) and the potential-field planner (20 Hz), 60 s of flight at a
@@ -46,11 +46,12 @@ from typing import Any
 
 import numpy as np
 
+from uavsim.paths import scenario_path
 from experiments.results import Check, write_results
-from uavsim.encounter import run_encounter
-from uavsim.scenario import Scenario, load_scenario, scenario_from_dict, scenario_to_dict, set_path
+from uavsim.encounter.closed_loop import run_encounter
+from uavsim.encounter.scenario import Scenario, load_scenario, scenario_from_dict, scenario_to_dict, set_path
 
-STANDARD = Path(__file__).resolve().parent / "scenarios" / "standard.toml"
+STANDARD = scenario_path("standard")
 TARGET_RTF = 100.0
 AIM_RTF = 200.0
 

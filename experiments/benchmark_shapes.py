@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> None:
         ("warm refit, 400 returns (online fitter)", lambda: fit_superellipsoid(
             both, origin, cfg, init=first.estimate, scan_ids=ids,
             hit_residual=None if first.safe_depth_used else cfg.polish_residual or None)),
-        # a bare init (e.g. uavsim.encounter): normal-distance solve, then the along-beam polish
+        # a bare init (e.g. uavsim.encounter.closed_loop): normal-distance solve, then the along-beam polish
         ("warm refit, 400 returns (bare init)", lambda: fit_superellipsoid(both, origin, cfg, init=first.estimate,
                                                                             scan_ids=ids)),
         ("euclidean_clusters, 2000 returns", lambda: euclidean_clusters(cloud, 1.5)),

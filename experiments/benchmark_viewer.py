@@ -4,7 +4,7 @@
 
 Prints (and, with --out, writes results.json):
 
-- the closed-loop head-on encounter (experiments/scenarios/head_on.toml,
+- the closed-loop head-on encounter (uavsim/scenarios/head_on.toml,
   ``duration_s`` set to 60 s; sensors, tracker, shape fitting and avoidance
   in the loop) recorded at 30 Hz: frames, track rows and fitted-shape
   snapshots; then the time to export it to a self-contained HTML file
@@ -50,14 +50,14 @@ def run(out_dir: str | None = None, quick: bool = False) -> dict:
     import_s = time.perf_counter() - t0
 
     from experiments.results import Check, write_results
-    from uavsim.scenario import load_scenario
+    from uavsim.encounter.scenario import load_scenario
     from uavsim.viewer.demo import fly_demo
     from uavsim.viewer.encounter_view import fly
     from uavsim.viewer.replay import ReplayOptions, export_html
 
     duration_s = 20.0 if quick else 60.0
     repeats = 3 if quick else 5
-    scenario_path = Path(__file__).resolve().parent / "scenarios" / "head_on.toml"
+    scenario_path = shipped("head_on")
     scenario = dataclasses.replace(load_scenario(scenario_path), duration_s=duration_s)
     figures: dict = {"meshcat_import_s": import_s}
     tmp = Path(tempfile.mkdtemp(prefix="benchmark_viewer_"))
@@ -65,7 +65,7 @@ def run(out_dir: str | None = None, quick: bool = False) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # the fitter's overflow warnings
         # 1. The closed-loop encounter: no viewer / recorder only / live viewer.
-        from uavsim.encounter import build
+        from uavsim.encounter.closed_loop import build
 
         def plain():
             _, runner, _, _ = build(scenario, record=True)

@@ -3,7 +3,7 @@
 ``python -m experiments.fov_study --out DIR [--quick]``
 
 Set-up (7.5): a theta = 30 deg angled collision course (the obstacle comes
-from 30 deg right of the nose, ``uavsim.generators.angled``), obstacle a
+from 30 deg right of the nose, ``uavsim.encounter.generators.angled``), obstacle a
 2 m sphere at 10 m/s, lidar ``lw20c_lidar`` (0.5 deg steps, 100 m) with its
 horizontal FOV 30 or 35 deg, and FOV 0 = the fixed ``lw20c`` laser
 rangefinder; aircraft at 8 and 15 m/s; R_s = 4 m about the centre. Two lidar
@@ -16,7 +16,7 @@ timings:
 
 Columns: the thesis's verdicts (``experiments.thesis_tables.SECTION_7_5``:
 R_s breached at 8 m/s with FOV 0 and 30, not with 35; no breach at 15 m/s)
-and the 3-D MuJoCo airframe (``uavsim.encounter``; the lidar's FOV set
+and the 3-D MuJoCo airframe (``uavsim.encounter.closed_loop``; the lidar's FOV set
 through the scenario's ``sensors[].fov_h_deg``).
 
 3-D differences: banking within 45 deg instead of 168 deg/s turns; the
@@ -35,16 +35,17 @@ from typing import Any
 
 import numpy as np
 
+from uavsim.paths import scenarios_dir
 from experiments import thesis_tables as tt
 from experiments.range_study import run_with_trajectory  # noqa: F401  (the run function, by name below)
 from experiments.report import Report, plot_trajectories, write_csv, study_main
 from experiments.results import Check, write_results
 from sensors.devices.lidar import LidarConfig
-from uavsim.generators import angled
-from uavsim.scenario import load_scenario, scenario_to_dict
+from uavsim.encounter.generators import angled
+from uavsim.encounter.scenario import load_scenario, scenario_to_dict
 from uavsim.sweep import RunSpec, ordered_results, run_sweep
 
-SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIOS_DIR = scenarios_dir()
 RUN_FN = "experiments.range_study:run_with_trajectory"
 THETA_DEG = 30.0
 OBSTACLE_SPEED_MPS = 10.0

@@ -11,7 +11,7 @@ identical trajectories; at 15 m/s the stronger potential avoids R_s even
 with 10 m. Columns: the thesis's verdicts
 (``experiments.thesis_tables.SECTION_7_4``), the bank-limited point mass
 (``experiments.benchmark_planner.fly_encounter``, exact state once inside
-range and FOV) and the 3-D MuJoCo airframe (``uavsim.encounter``, the
+range and FOV) and the 3-D MuJoCo airframe (``uavsim.encounter.closed_loop``, the
 ``usharp_patch`` radar with its range overridden through the scenario's
 ``sensors[].max_range_m``).
 
@@ -30,15 +30,16 @@ from typing import Any
 
 import numpy as np
 
+from uavsim.paths import scenarios_dir
 from experiments import thesis_tables as tt
 from experiments.benchmark_planner import EncounterSpec, fly_encounter
 from experiments.report import Report, plot_series, plot_trajectories, write_csv, study_main
 from experiments.results import Check, write_results
-from uavsim.generators import head_on
-from uavsim.scenario import load_scenario, scenario_to_dict
+from uavsim.encounter.generators import head_on
+from uavsim.encounter.scenario import load_scenario, scenario_to_dict
 from uavsim.sweep import RunSpec, ordered_results, run_sweep
 
-SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIOS_DIR = scenarios_dir()
 RUN_FN = "experiments.range_study:run_with_trajectory"
 OBSTACLE_RADIUS_M = 2.0
 SAFETY_MARGIN_M = 2.0
@@ -52,9 +53,9 @@ TRAJECTORY_STEP_S = 0.1
 
 
 def run_with_trajectory(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str, Any]:
-    """``uavsim.encounter`` run function that also returns the top view every 0.1 s (for the figures)."""
-    from uavsim.encounter import run_encounter
-    from uavsim.scenario import scenario_from_dict
+    """``uavsim.encounter.closed_loop`` run function that also returns the top view every 0.1 s (for the figures)."""
+    from uavsim.encounter.closed_loop import run_encounter
+    from uavsim.encounter.scenario import scenario_from_dict
 
     s = scenario_from_dict(config, check_airframe=False)
     r = run_encounter(s, seeds, record=False)

@@ -19,7 +19,7 @@ from typing import Any
 
 from uavsim.info import jsonable as _jsonable
 from uavsim.info import package_versions, provenance
-from uavsim.scenario import config_hash
+from uavsim.encounter.scenario import config_hash
 
 
 @dataclass(frozen=True)

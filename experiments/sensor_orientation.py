@@ -6,11 +6,11 @@ configurations on the 50 scenarios, no optimisation)
 ``python -m experiments.sensor_orientation --out DIR --cost-only`` (the 50 scenarios flown once: the cost
 of one full optimisation, projected)
 
-Set-up (thesis 8.1): random encounters from ``uavsim.generators.random_encounters``
+Set-up (thesis 8.1): random encounters from ``uavsim.encounter.generators.random_encounters``
 (a random number of obstacles with random velocities, kept only when the
 aircraft would collide flying straight on), flown closed loop by
-``uavsim.encounter`` with the MuJoCo airframe. The fitness of a sensor
-orientation is eq. 8.1 summed over all scenarios (``uavsim.metrics``: +50
+``uavsim.encounter.closed_loop`` with the MuJoCo airframe. The fitness of a sensor
+orientation is eq. 8.1 summed over all scenarios (``uavsim.encounter.metrics``: +50
 per instant inside R_c, +1 inside R_s, instants every 20 ms); the failure
 rate is the fraction of scenarios with a collision and the close-call rate
 the fraction that breached R_s without one (Tables 8.1-8.3).
@@ -63,6 +63,7 @@ from typing import Any
 
 import numpy as np
 
+from uavsim.paths import scenarios_dir
 from experiments import thesis_tables as tt
 from experiments.optimize import (
     DEConfig,
@@ -75,26 +76,26 @@ from experiments.optimize import (
 from experiments.report import Report, plot_convergence, write_csv
 from experiments.results import Check, write_results
 from uavsim.info import jsonable as _jsonable
-from uavsim.generators import RandomEncounterParams, random_encounters
-from uavsim.metrics import aggregate
-from uavsim.scenario import load_scenario, scenario_to_dict
+from uavsim.encounter.generators import RandomEncounterParams, random_encounters
+from uavsim.encounter.metrics import aggregate
+from uavsim.encounter.scenario import load_scenario, scenario_to_dict
 from uavsim.sweep import RunSpec, ordered_results, run_sweep
 
 RUN_FN = "experiments.sensor_orientation:timed_run"
-SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIOS_DIR = scenarios_dir()
 ANGLE_DECIMALS = 1  # sensor angles are flown rounded to 0.1 deg (the thesis reports its optima to 0.1 deg)
 RADAR = "usharp_patch"
 LASER = "lw20c"
 
 
 def timed_run(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str, Any]:
-    """``uavsim.encounter.run_config`` plus the CPU seconds it took (``cpu_s``).
+    """``uavsim.encounter.closed_loop.run_config`` plus the CPU seconds it took (``cpu_s``).
 
     CPU time, not wall time, because the machine is shared: the projection
     of a full optimisation assumes two otherwise idle cores. ``cpu_s`` is a
     measurement, not a result: nothing else in a record depends on it.
     """
-    from uavsim.encounter import run_config
+    from uavsim.encounter.closed_loop import run_config
 
     c0 = time.process_time()
     out = run_config(config, seeds)
@@ -229,7 +230,7 @@ def scenarios(cfg: StudyConfig, seed: int) -> list[dict[str, Any]]:
 class EncounterBank:
     """Flies (sensor list x scenario) encounters through ``uavsim.sweep`` and remembers them.
 
-    ``score(sensor_lists)`` returns one aggregate (``uavsim.metrics.aggregate``
+    ``score(sensor_lists)`` returns one aggregate (``uavsim.encounter.metrics.aggregate``
     over the scenarios) per sensor list; every encounter is a sweep run keyed
     by its full config, so repeated designs and restarts cost nothing.
     """

@@ -35,9 +35,9 @@ import numpy as np
 
 from experiments.results import Check, write_results
 from planners.command import Command
-from uavsim.airframe import GRAVITY_MPS2, load_airframe
-from uavsim.runner import Runner
-from uavsim.scenario_flight import FlightScenario
+from uavsim.flight.airframe import GRAVITY_MPS2, load_airframe
+from uavsim.flight.runner import Runner
+from uavsim.flight.flight_scenario import FlightScenario
 
 AIRFRAME = "aerosonde4"
 SEED = 0

@@ -22,7 +22,7 @@ margin: half the span). Three columns:
 - point-mass with bank limit: the planner's commands flown by
   ``planners.pointmass`` (``experiments.benchmark_planner.fly_encounter``:
   exact obstacle state once it is inside the radar's range and FOV);
-- 3-D MuJoCo airframe: ``uavsim.encounter`` closed loop (radar model,
+- 3-D MuJoCo airframe: ``uavsim.encounter.closed_loop`` closed loop (radar model,
   tracker, shape fitting, planner, autopilot, aerodynamics).
 
 Bisection assumes success is monotone in the bank limit; it is not
@@ -47,16 +47,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from uavsim.paths import scenarios_dir
 from experiments import thesis_tables as tt
 from experiments.benchmark_planner import EncounterSpec, fly_encounter
 from experiments.report import Report, plot_series, write_csv, study_main
 from experiments.results import Check, write_results
-from uavsim.generators import head_on
-from uavsim.scenario import load_scenario, scenario_to_dict
+from uavsim.encounter.generators import head_on
+from uavsim.encounter.scenario import load_scenario, scenario_to_dict
 from uavsim.sweep import RunSpec, ordered_results, run_sweep
 
-RUN_FN = "uavsim.encounter:run_config"
-SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+RUN_FN = "uavsim.encounter.closed_loop:run_config"
+SCENARIOS_DIR = scenarios_dir()
 G = tt.G_M_S2
 BANK_MIN_DEG = 2.0
 BANK_MAX_DEG = 79.0  # the flight core's limit (aircraft.bank_max_deg < 80); lower where the airframe would stall
@@ -148,11 +149,11 @@ def bank_ceiling_deg(speed_mps: float, airframe: str = "aerosonde4") -> float:
 
     The flight core refuses a bank limit whose load factor 1/cos(phi) puts
     the stall speed V_s sqrt(1/cos(phi)) above the airspeed
-    (``uavsim.autopilot.flyable_airspeed_band``), so phi <= acos((V_s/V)^2),
+    (``uavsim.flight.autopilot.flyable_airspeed_band``), so phi <= acos((V_s/V)^2),
     rounded down to 0.1 deg and capped at 79 deg.
     """
-    from uavsim.airframe import load_airframe
-    from uavsim.autopilot import flyable_airspeed_band
+    from uavsim.flight.airframe import load_airframe
+    from uavsim.flight.autopilot import flyable_airspeed_band
 
     af = load_airframe(airframe)
     ratio = (af.stall_speed_mps(1.0) / speed_mps) ** 2
@@ -193,7 +194,7 @@ def point_mass_succeeds(batch: list[tuple[float, float]]) -> list[bool]:
 
 
 def head_on_config(speed_mps: float, bank_deg: float, seed: int = 0) -> dict[str, Any]:
-    """The 7.2 head-on as plain scenario data for ``uavsim.encounter`` (``seed``: sensor noise)."""
+    """The 7.2 head-on as plain scenario data for ``uavsim.encounter.closed_loop`` (``seed``: sensor noise)."""
     base = scenario_to_dict(load_scenario(SCENARIOS_DIR / "head_on.toml", check_airframe=False))
     base = copy.deepcopy(base)
     base["seed"] = int(seed)

@@ -3,12 +3,12 @@ sees moving obstacles where they are at each ray's own time.
 
 Own airframe: every cast passes a ``geomgroup`` mask that leaves out the
 airframe's geom groups, and ``bodyexclude`` = the airframe's main body (a
-second guard). ``uavsim.world`` builds the mask and refuses worlds where an
+second guard). ``uavsim.world.assembly`` builds the mask and refuses worlds where an
 obstacle shares a geom group with the airframe.
 
 Moving obstacles (mocap bodies) are moved by the runner once per physics
 step, but a ray cast between steps must see them at the ray's time t.
-Their motion is analytic (uavsim.obstacles) and translation only, so two
+Their motion is analytic (uavsim.world.obstacles) and translation only, so two
 exact methods are used, each where it is cheapest:
 
 - single rays (``ray``; the laser tick, radar line of sight) and nearest
@@ -27,7 +27,7 @@ exact methods are used, each where it is cheapest:
   bodies' ``xipos``) are written for time t, the rays cast, and the old
   values put back: one slice copy per distinct time, cheaper than
   mj_kinematics (all bodies) or per-ray, per-mover Python tests. The mover
-  geoms and bodies must be contiguous id blocks (uavsim.world adds them so).
+  geoms and bodies must be contiguous id blocks (uavsim.world.assembly adds them so).
 
 A miss is reported as distance ``inf`` and geom id -1.
 """

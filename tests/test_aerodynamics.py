@@ -5,10 +5,10 @@ import math
 
 import pytest
 
-from uavsim.aerodynamics import (AeroModel, effective_longitudinal, lift_coefficient_static, stall_blend,
+from uavsim.flight.aerodynamics import (AeroModel, effective_longitudinal, lift_coefficient_static, stall_blend,
                                  trim_point)
-from uavsim.airframe import load_airframe
-from uavsim.propulsion import thrust_n, throttle_for_thrust
+from uavsim.flight.airframe import load_airframe
+from uavsim.flight.propulsion import thrust_n, throttle_for_thrust
 
 AF = load_airframe("aerosonde4")
 AF0 = dataclasses.replace(AF, aero_ref_flu_m=(0.0, 0.0, 0.0))   # coefficients referred to the CG

@@ -8,10 +8,10 @@ import mujoco
 import pytest
 
 from planners.command import Command
-from uavsim.airframe import airframe_from_dict, available_airframes, load_airframe
-from uavsim.autopilot import AutopilotConfig, flyable_airspeed_band
+from uavsim.flight.airframe import airframe_from_dict, available_airframes, load_airframe
+from uavsim.flight.autopilot import AutopilotConfig, flyable_airspeed_band
 from uavsim.paths import models_dir
-from uavsim.scenario_flight import FlightScenario
+from uavsim.flight.flight_scenario import FlightScenario
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Closed-loop encounters from the shipped scenarios (uavsim.encounter, uavsim run)."""
+"""Closed-loop encounters from the shipped scenarios (uavsim.encounter.closed_loop, uavsim run)."""
 
 import json
 from pathlib import Path
@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from uavsim.cli_encounter import main as cli_main
-from uavsim.encounter import run_encounter
-from uavsim.scenario import dump_toml, load_scenario, scenario_from_dict, scenario_to_dict, set_path, with_value
+from uavsim.encounter.closed_loop import run_encounter
+from uavsim.encounter.scenario import dump_toml, load_scenario, scenario_from_dict, scenario_to_dict, set_path, with_value
 from uavsim.sweep import grid_runs, read_results, results_fingerprint, run_sweep
 
-SCEN = Path(__file__).resolve().parents[1] / "experiments" / "scenarios"
+SCEN = Path(__file__).resolve().parents[1] / "uavsim" / "scenarios"
 
 
 @pytest.mark.parametrize("name", ["head_on", "angled_30"])
@@ -42,8 +42,8 @@ def _short(name: str, duration: float) -> dict:
 def test_same_seed_same_results_serial_and_two_workers(tmp_path):
     base = scenario_to_dict(scenario_from_dict(_short("head_on", 13.0), check_airframe=False))
     runs = grid_runs([base], {"seed": [1, 2]})
-    a = run_sweep(runs, "uavsim.encounter:run_config", tmp_path / "serial.jsonl", backend="serial", progress=False)
-    b = run_sweep(runs, "uavsim.encounter:run_config", tmp_path / "par.jsonl", backend="process", workers=2,
+    a = run_sweep(runs, "uavsim.encounter.closed_loop:run_config", tmp_path / "serial.jsonl", backend="serial", progress=False)
+    b = run_sweep(runs, "uavsim.encounter.closed_loop:run_config", tmp_path / "par.jsonl", backend="process", workers=2,
                   progress=False)
     assert a.executed == b.executed == 2
     ra, rb = read_results(tmp_path / "serial.jsonl"), read_results(tmp_path / "par.jsonl")
@@ -83,7 +83,7 @@ def test_uavsim_run_refuses_a_bad_file_naming_the_key(tmp_path, capsys):
 @pytest.mark.parametrize("fusion", ["weighted", pytest.param("parzen", marks=pytest.mark.slow),
                                     pytest.param("covariance_weighted", marks=pytest.mark.slow)])
 def test_fusion_of_overlapping_sensors_feeds_the_tracker_and_avoids(fusion):
-    from uavsim.encounter import build
+    from uavsim.encounter.closed_loop import build
 
     d = _short("angled_30", 22.0)
     for k, site in ((1, "laser_nose"), (2, "lidar_nose")):  # both lasers look where the radar looks
@@ -113,7 +113,7 @@ def test_uavsim_run_set_overrides_a_field(capsys):
 
 
 def test_waypoint_obstacle_closed_loop_truth():
-    from uavsim.encounter import obstacle_truths
+    from uavsim.encounter.closed_loop import obstacle_truths
 
     d = _short("head_on", 18.0)
     d["obstacles"] = [{"name": "turner", "position_m": [120.0, 280.0, 100.0], "motion": "waypoints",
@@ -148,7 +148,7 @@ def _ray_may_hit(px, py, pz, dx, dy, dz, rmax, planes, spheres):
 def test_laser_cull_never_drops_a_ray_that_hits_within_range():
     """The laser hook's bounding-sphere/plane cull is exact: every culled ray is a miss within range,
     on rays aimed near the standard encounter's obstacles (static tower, movers, ground) at random times."""
-    from uavsim.encounter import _cull_geometry, build
+    from uavsim.encounter.closed_loop import _cull_geometry, build
 
     s = load_scenario(SCEN / "standard.toml")
     world, runner, _, _ = build(s, record=False)
@@ -175,10 +175,10 @@ def test_laser_cull_never_drops_a_ray_that_hits_within_range():
 
 
 def test_compiled_laser_cull_matches_the_python_reference():
-    """uavsim.laser_kernel.segment_may_hit gives the plain-Python segment test's verdict on every ray,
+    """uavsim.encounter.laser_kernel.segment_may_hit gives the plain-Python segment test's verdict on every ray,
     movers included."""
-    from uavsim.encounter import _cull_geometry, build
-    from uavsim.laser_kernel import segment_may_hit
+    from uavsim.encounter.closed_loop import _cull_geometry, build
+    from uavsim.encounter.laser_kernel import segment_may_hit
 
     s = load_scenario(SCEN / "standard.toml")
     world, _, _, _ = build(s, record=False)
@@ -203,8 +203,8 @@ def test_compiled_laser_cull_matches_the_python_reference():
 
 def test_compiled_laser_pose_matches_runner_pose_floats_at():
     """laser_tick_geometry's interpolated pose and rays equal Runner.pose_floats_at's, composed in numpy."""
-    from uavsim.encounter import build
-    from uavsim.laser_kernel import laser_tick_geometry
+    from uavsim.encounter.closed_loop import build
+    from uavsim.encounter.laser_kernel import laser_tick_geometry
 
     s = load_scenario(SCEN / "standard.toml")
     _, runner, _, _ = build(s, record=False)
@@ -221,7 +221,7 @@ def test_compiled_laser_pose_matches_runner_pose_floats_at():
                                    e, np.zeros((0, 4)), np.zeros((0, 7)), rot, rays)
         assert mask == 0b111
         x, y, z, w, i, j, k = runner.pose_floats_at(t)
-        from uavsim.attitude import quat_to_rotmat
+        from uavsim.flight.attitude import quat_to_rotmat
 
         R = np.asarray(quat_to_rotmat(w, i, j, k), dtype=float).reshape(3, 3)
         np.testing.assert_allclose(rot.reshape(3, 3), R, atol=1e-14)
@@ -238,7 +238,7 @@ def test_laser_group_hook_gives_the_generic_sensor_hooks_detections(monkeypatch,
     generic per-sensor hook (SensorPose + Rangefinder.measure), for one laser and for two: same times, truth,
     noisy values; sensor rotations equal to rounding (1e-15: the two compose R R_mount in a different order).
     Shape fitting is off: it amplifies rounding-level differences in the returns into different flights."""
-    import uavsim.encounter as enc
+    import uavsim.encounter.closed_loop as enc
 
     s = load_scenario(SCEN / "standard.toml")
     d = scenario_to_dict(s)
@@ -262,3 +262,43 @@ def test_laser_group_hook_gives_the_generic_sensor_hooks_detections(monkeypatch,
         np.testing.assert_allclose(x.sensor_position_m, y.sensor_position_m, rtol=0, atol=1e-9)
         np.testing.assert_allclose(x.sensor_rotation, y.sensor_rotation, rtol=0, atol=1e-14)   # rounding: numpy releases differ by a few ulps
         np.testing.assert_array_equal(x.covariance, y.covariance)
+
+
+def test_a_run_that_ends_before_the_closest_approach_is_no_encounter_not_avoided():
+    s = scenario_from_dict(_short("head_on", 2.0), check_airframe=False)
+    m = run_encounter(s, record=False).metrics
+    assert not m.encounter_complete and not m.collision
+    assert m.verdict().startswith("NO ENCOUNTER")
+    full = run_encounter(scenario_from_dict(_short("head_on", 14.0), check_airframe=False), record=False).metrics
+    assert full.encounter_complete and full.verdict() == "AVOIDED"
+
+
+def test_a_sweep_records_an_infeasible_run_and_goes_on(tmp_path, capsys):
+    from uavsim.cli import main
+
+    out = tmp_path / "s.jsonl"
+    assert main(["sweep", "head_on", "--set", "aircraft.airspeed_mps=15,50", "--set", "duration_s=2",
+                 "--backend", "serial", "--no-progress", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "1 refused as infeasible" in text and "aircraft.airspeed_mps = 50.0: must be in" in text
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    status = {r["label"]["aircraft.airspeed_mps"]: r["result"]["status"] for r in recs}
+    assert status == {15: "ok", 50: "refused"}
+    assert "NaN" not in out.read_text() and "Infinity" not in out.read_text()   # strict JSON
+
+
+@pytest.mark.parametrize("args, message", [
+    (["sweep", "head_on", "angled_30", "--random", "1"], "--random 1 builds random encounters on one scenario"),
+    (["sweep", "head_on", "--backend", "serial", "--workers", "2"], "--workers goes with --backend process"),
+    (["sweep", "head_on", "--address", "x:1"], "--address goes with --backend ray"),
+    (["sweep", "head_on", "--run-fn", "os:system"], "unrecognized arguments: --run-fn"),
+])
+def test_conflicting_sweep_options_are_refused(args, message, tmp_path, capsys):
+    from uavsim.cli import main
+
+    try:
+        rc = main(args + ["--out", str(tmp_path / "s.jsonl"), "--no-progress"])
+    except SystemExit as exc:   # argparse's own refusals
+        rc = exc.code
+    assert rc == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "s.jsonl").exists() or not (tmp_path / "s.jsonl").read_text()

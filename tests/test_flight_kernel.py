@@ -1,14 +1,14 @@
-"""The compiled per-step wrench (uavsim.flight_kernel) against the readable AeroModel + thrust."""
+"""The compiled per-step wrench (uavsim.flight.aero_kernel) against the readable AeroModel + thrust."""
 
 import math
 
 import numpy as np
 import pytest
 
-from uavsim.aerodynamics import AeroModel
-from uavsim.airframe import load_airframe
-from uavsim.flight_kernel import airframe_wrench, pack_constants
-from uavsim.propulsion import thrust_n
+from uavsim.flight.aerodynamics import AeroModel
+from uavsim.flight.airframe import load_airframe
+from uavsim.flight.aero_kernel import airframe_wrench, pack_constants
+from uavsim.flight.propulsion import thrust_n
 
 
 def _reference(af, aero, qpos, qvel, wind, controls):

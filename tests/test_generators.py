@@ -1,11 +1,11 @@
-"""uavsim.generators: encounter geometry and the thesis 8.1 random encounters."""
+"""uavsim.encounter.generators: encounter geometry and the thesis 8.1 random encounters."""
 
 import math
 
 import numpy as np
 import pytest
 
-from uavsim.generators import (
+from uavsim.encounter.generators import (
     RandomEncounterParams,
     angled,
     collides_without_avoidance,

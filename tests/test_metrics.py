@@ -1,11 +1,11 @@
-"""uavsim.metrics against closed forms."""
+"""uavsim.encounter.metrics against closed forms."""
 
 import math
 
 import numpy as np
 import pytest
 
-from uavsim.metrics import (
+from uavsim.encounter.metrics import (
     ObstacleTruth,
     aggregate,
     compute_metrics,
@@ -15,7 +15,7 @@ from uavsim.metrics import (
     surface_distance,
     time_below,
 )
-from uavsim.scenario import ShapeConfig, ZonesConfig
+from uavsim.encounter.scenario import ShapeConfig, ZonesConfig
 
 
 def test_sphere_and_box_distances_closed_form():

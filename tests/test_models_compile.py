@@ -53,8 +53,8 @@ def test_airframe_model_conventions():
 def test_airframe_attaches_into_a_world_with_a_prefix():
     from dm_control import mjcf
 
-    from uavsim.runner import Runner
-    from uavsim.scenario_flight import FlightScenario
+    from uavsim.flight.runner import Runner
+    from uavsim.flight.flight_scenario import FlightScenario
 
     arena = mjcf.RootElement(model="world")
     arena.worldbody.add("geom", name="floor", type="plane", size=[0, 0, 1])

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from uavsim.obstacles import Linear, MotionTable, Obstacle, Shape, Static, Waypoints
+from uavsim.world.obstacles import Linear, MotionTable, Obstacle, Shape, Static, Waypoints
 
 
 def test_linear_motion_and_course_convention():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from test_world_support import make_world
 
-from uavsim.obstacles import Linear, Obstacle, Shape, Static
+from uavsim.world.obstacles import Linear, Obstacle, Shape, Static
 
 
 def _unit(v):

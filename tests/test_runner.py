@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from planners.command import Command
-from uavsim.runner import GroundCollision, Runner, SimulationDiverged
-from uavsim.scenario_flight import FlightScenario
-from uavsim.trajectory import COLUMNS, read_csv
+from uavsim.flight.runner import GroundCollision, Runner, SimulationDiverged
+from uavsim.flight.flight_scenario import FlightScenario
+from uavsim.flight.trajectory import COLUMNS, read_csv
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -139,7 +139,7 @@ def test_divergence_is_detected():
 
 
 def test_model_checks():
-    model = mujoco.MjModel.from_xml_path(str(__import__("uavsim.airframe", fromlist=["x"]).scene_xml_path("aerosonde4")))
+    model = mujoco.MjModel.from_xml_path(str(__import__("uavsim.flight.airframe", fromlist=["x"]).scene_xml_path("aerosonde4")))
     model.opt.density = 1.2
     with pytest.raises(ValueError, match=r"Runner\.model\.opt\.density = 1\.2.*must be 0"):
         Runner(FlightScenario(), model)
@@ -233,7 +233,7 @@ def _mast_world_runner(duration_s: float, mover: bool = False) -> Runner:
 
 @pytest.mark.parametrize("mover", [False, True])
 def test_contact_gate_changes_nothing_through_a_collision(mover):
-    """Skipping the collision stage where no contact is possible (uavsim.contact_gate) is exact: the same
+    """Skipping the collision stage where no contact is possible (uavsim.flight.contact_gate) is exact: the same
     flight into a mast (and past a mocap bird) bit for bit, contacts included, with and without the gate."""
     runs = []
     for gated in (True, False):
@@ -260,7 +260,7 @@ def test_contact_gate_changes_nothing_through_a_collision(mover):
 
 def test_contact_gate_opens_only_near_a_geom():
     """Clear of the mast's box, the floor and the bird's sphere: no contact possible; within reach of any: possible."""
-    from uavsim.contact_gate import contact_possible
+    from uavsim.flight.contact_gate import contact_possible
 
     r = _mast_world_runner(1.0, mover=True)
     g = r.contact_gate

@@ -1,11 +1,11 @@
-"""uavsim.scenario: schema, errors that name the key, round trip, field paths."""
+"""uavsim.encounter.scenario: schema, errors that name the key, round trip, field paths."""
 
 import dataclasses
 from pathlib import Path
 
 import pytest
 
-from uavsim.scenario import (
+from uavsim.encounter.scenario import (
     Scenario,
     ScenarioError,
     check_mounts,
@@ -115,7 +115,7 @@ def test_round_trip_dotted_paths_and_hash():
 def test_shipped_scenarios_load_and_missing_mount_on_the_real_airframe():
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1] / "experiments" / "scenarios"
+    root = Path(__file__).resolve().parents[1] / "uavsim" / "scenarios"
     for name in ("head_on", "angled_30", "random_5", "standard"):
         s = load_scenario(root / f"{name}.toml")  # checks mounts against models/aircraft/aerosonde4
         assert s.name == name and s.sensors
@@ -129,7 +129,7 @@ def test_shipped_scenarios_load_and_missing_mount_on_the_real_airframe():
 def test_waypoint_motion_obstacles():
     import numpy as np
 
-    from uavsim.generators import collides_without_avoidance
+    from uavsim.encounter.generators import collides_without_avoidance
 
     d = base()
     # comes from the east, turns north-to-south onto the route and meets the aircraft head-on
@@ -167,9 +167,9 @@ def test_out_of_range_settings_are_refused_with_the_field_and_the_bound(setting,
 
 
 def test_too_many_obstacles_are_refused_before_each_is_validated():
-    from uavsim.scenario import MAX_OBSTACLES, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
+    from uavsim.encounter.scenario import MAX_OBSTACLES, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
 
-    data = scenario_to_dict(load_scenario(Path(__file__).resolve().parents[1] / "experiments/scenarios/head_on.toml"))
+    data = scenario_to_dict(load_scenario(Path(__file__).resolve().parents[1] / "uavsim/scenarios/head_on.toml"))
     data["obstacles"] = [dict(data["obstacles"][0])] * 100_000
     with pytest.raises(ScenarioError, match=rf"obstacles: 100000 items: at most {MAX_OBSTACLES} allowed"):
         scenario_from_dict(data)   # the count is checked before any item (the message says so)

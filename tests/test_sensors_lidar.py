@@ -9,7 +9,7 @@ from test_world_support import make_world
 from sensors.devices.lidar import Lidar, SweepPattern, linear_pose_track
 from sensors.devices.presets import preset
 from sensors.frames import SensorPose, rot_z
-from uavsim.obstacles import Linear, Obstacle, Shape, Static
+from uavsim.world.obstacles import Linear, Obstacle, Shape, Static
 
 WALL_X = 49.0
 WALL = Obstacle("wall", Shape.BOX, (1.0, 100.0, 30.0), Static((WALL_X + 1.0, 0.0, 50.0)))

@@ -12,7 +12,7 @@ from sensors.devices.base import SensorHook, attach_to_runner
 from sensors.devices.lidar import Lidar
 from sensors.devices.presets import make_sensor, preset
 from sensors.frames import SensorPose
-from uavsim.obstacles import Linear, Obstacle, Shape, Static
+from uavsim.world.obstacles import Linear, Obstacle, Shape, Static
 
 N = 10_000
 O = np.array([0.0, 0.0, 50.0])
@@ -119,7 +119,7 @@ def test_fast_detections_equal_validated_ones():
 
 
 class FakeRunner:
-    """The runner's hook API (uavsim.runner): add_hook(name, rate_hz, callback(t, runner)), pose_at(t)."""
+    """The runner's hook API (uavsim.flight.runner): add_hook(name, rate_hz, callback(t, runner)), pose_at(t)."""
 
     def __init__(self, v):
         self.hooks, self.v = [], np.asarray(v, float)

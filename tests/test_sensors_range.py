@@ -13,7 +13,7 @@ from sensors.devices.mount import Mount
 from sensors.devices.presets import make_sensor, preset
 from sensors.devices.rangefinder import Beam
 from sensors.frames import SensorPose, rot_z
-from uavsim.obstacles import Linear, Obstacle, Shape, Static
+from uavsim.world.obstacles import Linear, Obstacle, Shape, Static
 
 O = np.array([0.0, 0.0, 50.0])
 POSE = SensorPose(O, np.eye(3))

@@ -12,10 +12,10 @@ from sensors.devices.mount import Mount
 from sensors.devices.lidar import Lidar, attach_lidar_to_runner
 from sensors.devices.presets import make_sensor, preset
 from sensors.frames import detection_point_world
-from uavsim.obstacles import Linear, Obstacle, Shape, Static
+from uavsim.world.obstacles import Linear, Obstacle, Shape, Static
 
-runner_mod = pytest.importorskip("uavsim.runner")
-scen_mod = pytest.importorskip("uavsim.scenario_flight")
+runner_mod = pytest.importorskip("uavsim.flight.runner")
+scen_mod = pytest.importorskip("uavsim.flight.flight_scenario")
 
 
 def _point(d):

@@ -21,8 +21,8 @@ from experiments.sensor_orientation import (
     symmetric_sensors,
 )
 from experiments.turn_capability import bisect_bank_limits, head_on_config, point_mass_separation, turn_rate_deg_s
-from uavsim.generators import collides_without_avoidance
-from uavsim.scenario import scenario_from_dict
+from uavsim.encounter.generators import collides_without_avoidance
+from uavsim.encounter.scenario import scenario_from_dict
 
 
 def test_bisection_finds_threshold_of_a_monotone_verdict():
@@ -122,8 +122,8 @@ def test_study_config_validation(kw, field):
 
 
 def test_bank_ceiling_is_the_stall_limit_the_flight_core_accepts():
-    from uavsim.airframe import load_airframe
-    from uavsim.autopilot import flyable_airspeed_band
+    from uavsim.flight.airframe import load_airframe
+    from uavsim.flight.autopilot import flyable_airspeed_band
 
     from experiments.turn_capability import bank_ceiling_deg
 

@@ -1,6 +1,6 @@
 """Thesis 7.4 and 7.5 in 3-D: the --quick range and FOV studies end to end (slow).
 
-Needs uavsim.scenario.SensorConfig.max_range_m / fov_h_deg (sensor-overrides.patch).
+Needs uavsim.encounter.scenario.SensorConfig.max_range_m / fov_h_deg (sensor-overrides.patch).
 """
 
 from __future__ import annotations

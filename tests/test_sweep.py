@@ -123,7 +123,7 @@ def test_uavsim_sweep_cli_grid_resume_and_bad_set(tmp_path, capsys):
 
     from uavsim.cli_encounter import main
 
-    scen = str(Path(__file__).resolve().parents[1] / "experiments" / "scenarios" / "head_on.toml")
+    scen = str(Path(__file__).resolve().parents[1] / "uavsim" / "scenarios" / "head_on.toml")
     out = tmp_path / "s.jsonl"
     args = ["sweep", scen, "--set", "aircraft.airspeed_mps=12,15", "--set", "duration_s=3", "--repeat", "2",
             "--out", str(out), "--backend", "serial", "--no-progress"]

@@ -337,8 +337,8 @@ def test_server_binds_loopback_only():
 
 
 def test_simulation_path_does_not_import_meshcat():
-    mods = ["uavsim.world", "uavsim.scenario", "uavsim.trajectory", "uavsim.autopilot", "uavsim.runner",
-            "uavsim.cli", "uavsim.encounter", "uavsim.viewer"]
+    mods = ["uavsim.world.assembly", "uavsim.encounter.scenario", "uavsim.flight.trajectory", "uavsim.flight.autopilot", "uavsim.flight.runner",
+            "uavsim.cli", "uavsim.encounter.closed_loop", "uavsim.viewer"]
     code = ("import importlib, importlib.util, sys\n"
             f"for m in {mods!r}:\n"
             "    if importlib.util.find_spec(m) is not None:\n"
@@ -430,11 +430,11 @@ def test_encounter_recording_has_tracks_shapes_and_overlays(tmp_path):
     """The closed-loop head-on encounter seen by the viewer: tracks, fits, zones, the radar FOV."""
     import warnings
 
-    from uavsim.scenario import load_scenario
+    from uavsim.encounter.scenario import load_scenario
     from uavsim.viewer.encounter_view import fly
     from uavsim.viewer.replay import export_html
 
-    scenario = load_scenario(_repo_root() / "experiments" / "scenarios" / "head_on.toml")
+    scenario = load_scenario(_repo_root() / "uavsim" / "scenarios" / "head_on.toml")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         rec, zones, frusta, viewer = fly(scenario, live=False)

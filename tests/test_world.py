@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from test_world_support import make_world, standin_airframe
 
-from uavsim.obstacles import Linear, Obstacle, Shape, Static, Waypoints
+from uavsim.world.obstacles import Linear, Obstacle, Shape, Static, Waypoints
 from uavsim.paths import models_dir
-from uavsim.world import build_world, load_obstacles, write_world
+from uavsim.world.assembly import build_world, load_obstacles, write_world
 
 OBS = [Obstacle("tower", Shape.BOX, (2, 2, 20), Static((40, 0, 20))),
        Obstacle("plane", Shape.ELLIPSOID, (2, 1, 0.5), Linear((100, 10, 60), (-15, 0, 1)), cooperative=True),
@@ -75,11 +75,11 @@ def test_repeated_builds_share_the_assembled_xml_and_fly_identically():
     import json
     from pathlib import Path
 
-    import uavsim.world as w
-    from uavsim.encounter import run_encounter
-    from uavsim.scenario import load_scenario, scenario_from_dict, scenario_to_dict, set_path
+    import uavsim.world.assembly as w
+    from uavsim.encounter.closed_loop import run_encounter
+    from uavsim.encounter.scenario import load_scenario, scenario_from_dict, scenario_to_dict, set_path
 
-    s = load_scenario(Path(__file__).resolve().parents[1] / "experiments" / "scenarios" / "standard.toml")
+    s = load_scenario(Path(__file__).resolve().parents[1] / "uavsim" / "scenarios" / "standard.toml")
     s = scenario_from_dict(set_path(scenario_to_dict(s), "duration_s", 8.0))
     w._ASSEMBLED.clear()
     a = run_encounter(s, record=False)

@@ -9,7 +9,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from dm_control import mjcf  # noqa: E402
 
 from uavsim.paths import model_path  # noqa: E402
-from uavsim.world import build_world  # noqa: E402
+from uavsim.world.assembly import build_world  # noqa: E402
 
 
 def standin_airframe() -> mjcf.RootElement:

@@ -4,10 +4,10 @@
 (``configure(parser) -> run``); ``python -m uavsim.cli_encounter run|sweep``
 works too.
 
-    uavsim run experiments/scenarios/head_on.toml [--out DIR]
-    uavsim sweep experiments/scenarios/angled_30.toml --set aircraft.airspeed_mps=10,15 \\
+    uavsim run uavsim/scenarios/head_on.toml [--out DIR]
+    uavsim sweep uavsim/scenarios/angled_30.toml --set aircraft.airspeed_mps=10,15 \\
         --repeat 5 --out sweep.jsonl [--workers 2] [--backend process|serial|ray --address ...]
-    uavsim sweep experiments/scenarios/standard.toml --random 50 --out random50.jsonl
+    uavsim sweep uavsim/scenarios/standard.toml --random 50 --out random50.jsonl
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from uavsim.info import jsonable
-from uavsim.scenario import ScenarioError, load_scenario, scenario_to_dict
+from uavsim.encounter.scenario import ScenarioError, load_scenario, scenario_to_dict
 
 
 def _fmt(v: Any, unit: str = "", nd: int = 2) -> str:
@@ -73,10 +73,10 @@ def format_report(result: Any, path: str = "") -> str:
 
 
 def shipped_scenarios_dir() -> Path:
-    """``experiments/scenarios`` of this checkout or installed copy."""
-    import experiments
+    """``uavsim/scenarios`` of this checkout or installed copy."""
+    from uavsim.paths import scenarios_dir
 
-    return Path(experiments.__file__).resolve().parent / "scenarios"
+    return scenarios_dir()
 
 
 def resolve_scenario(arg: str) -> Path:
@@ -141,12 +141,12 @@ def _count(text: str) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from uavsim.encounter import run_encounter, write_outputs
+    from uavsim.encounter.closed_loop import run_encounter, write_outputs
 
     try:
         scenario = load_scenario(resolve_scenario(args.scenario))
         if args.set:
-            from uavsim.scenario import scenario_from_dict, set_path
+            from uavsim.encounter.scenario import scenario_from_dict, set_path
             from uavsim.sweep import parse_set_option
 
             data = scenario_to_dict(scenario)
@@ -173,8 +173,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from uavsim.generators import RandomEncounterParams, random_encounters
-    from uavsim.metrics import aggregate
+    from uavsim.encounter.generators import RandomEncounterParams, random_encounters
+    from uavsim.encounter.metrics import aggregate
     from uavsim.sweep import (BackendUnavailable, ResultsFileError, ResultsFileLocked, grid_runs, ordered_results,
                               parse_set_option, run_sweep)
 
@@ -195,7 +195,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             params = RandomEncounterParams(n_obstacles_min=args.random_min, n_obstacles_max=args.random_max)
             bases = random_encounters(bases[0], args.random, args.random_seed, params)
         grid = dict(parse_set_option(s) for s in (args.set or []))
-        from uavsim.scenario import scenario_from_dict
+        from uavsim.encounter.scenario import scenario_from_dict
         from uavsim.sweep import RunSpec
 
         # Validate every run before starting (a bad --set value fails now, naming the key) and
@@ -210,7 +210,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return 2
     t0 = time.perf_counter()
     try:
-        summary = run_sweep(runs, "uavsim.encounter:run_config", args.out, backend=args.backend,
+        summary = run_sweep(runs, "uavsim.encounter.closed_loop:run_config", args.out, backend=args.backend,
                             workers=args.workers, address=args.address, progress=not args.no_progress)
     except (BackendUnavailable, ResultsFileLocked, ResultsFileError) as exc:  # e.g. --backend ray without Ray
         print(f"uavsim sweep: {exc}", file=sys.stderr)
@@ -235,7 +235,7 @@ SWEEP_HELP = "run many encounters (field grid, seeds, random encounters); resuma
 
 def configure_run(p: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     """Arguments of ``uavsim run``; returns the function that runs it (uavsim.cli registry)."""
-    p.add_argument("scenario", help="scenario TOML file, e.g. experiments/scenarios/head_on.toml, or the name "
+    p.add_argument("scenario", help="scenario TOML file, e.g. uavsim/scenarios/head_on.toml, or the name "
                    "of a shipped one (head_on, angled_30, standard, random_5)")
     p.add_argument("--set", action="append", metavar="PATH=VALUE",
                    help="override one field by its dotted path (TOML value), e.g. aircraft.airspeed_mps=12; repeatable")

@@ -27,7 +27,7 @@ PACKAGES = {"mujoco": "mujoco", "dm_control": "dm-control", "numpy": "numpy", "s
             "meshcat": "meshcat"}
 
 # the modules that own fast paths (importing one registers its family and, unless lazy, checks it)
-FASTPATH_MODULES = ("uavsim.flight_kernel", "uavsim.contact_gate", "uavsim.laser_kernel", "sensors.raycast",
+FASTPATH_MODULES = ("uavsim.flight.aero_kernel", "uavsim.flight.contact_gate", "uavsim.encounter.laser_kernel", "sensors.raycast",
                     "sensors.tracking.kernels", "sensors.devices.mjc", "sensors.devices.radar",
                     "sensors.shapes.fitting")
 
@@ -111,8 +111,8 @@ def _radar_probe() -> None:
 
     from sensors.devices.presets import make_sensor, preset
     from sensors.frames import SensorPose
-    from uavsim.obstacles import Obstacle, Shape, Static
-    from uavsim.world import build_world
+    from uavsim.world.obstacles import Obstacle, Shape, Static
+    from uavsim.world.assembly import build_world
 
     world = build_world([Obstacle("probe_box", Shape.BOX, (2.0, 2.0, 2.0), Static((40.0, 1.0, 50.0)))],
                         initial_position_m=(0.0, 0.0, 50.0))

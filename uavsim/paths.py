@@ -27,3 +27,17 @@ def model_path(relative: str) -> Path:
     if not path.exists():
         raise FileNotFoundError(f"model file {relative!r} not found under {models_dir()}")
     return path
+
+
+def scenarios_dir() -> Path:
+    """The shipped scenario TOML files (``uavsim/scenarios``, package data)."""
+    return Path(__file__).resolve().parent / "scenarios"
+
+
+def scenario_path(name: str) -> Path:
+    """Path of the shipped scenario ``name`` (``head_on`` -> .../uavsim/scenarios/head_on.toml)."""
+    path = scenarios_dir() / f"{name}.toml"
+    if not path.exists():
+        names = sorted(p.stem for p in scenarios_dir().glob("*.toml"))
+        raise FileNotFoundError(f"scenario {name!r}: not a shipped scenario ({', '.join(names)})")
+    return path

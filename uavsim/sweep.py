@@ -3,7 +3,7 @@
 A *run* is plain JSON data (a resolved scenario dict, seed included) and a
 run function ``fn(config: dict, seeds: numpy.random.SeedSequence) -> dict``
 returning JSON-able results. The sweep engine does not know what a run
-does; ``uavsim.encounter.run_config`` is the run function of ``uavsim sweep``.
+does; ``uavsim.encounter.closed_loop.run_config`` is the run function of ``uavsim sweep``.
 
 Reproducibility: each run's key is the SHA-256 of the canonical JSON of
 its full config (seed included); its SeedSequence is derived from the
@@ -40,7 +40,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from uavsim.info import jsonable, provenance, versions_differ
-from uavsim.scenario import ScenarioError, canonical_json, config_hash, seed_sequence_for, set_path
+from uavsim.encounter.scenario import ScenarioError, canonical_json, config_hash, seed_sequence_for, set_path
 
 class BackendUnavailable(RuntimeError):
     """The requested sweep backend cannot be used here (e.g. Ray not installed)."""
@@ -64,7 +64,7 @@ class RunSpec:
 
 def run_seed_sequence(config: dict[str, Any]) -> np.random.SeedSequence:
     """SeedSequence of a run: entropy = its ``seed``, spawn key from its config hash
-    (``uavsim.scenario.seed_sequence_for``; ``uavsim run`` uses the same)."""
+    (``uavsim.encounter.scenario.seed_sequence_for``; ``uavsim run`` uses the same)."""
     return seed_sequence_for(config)
 
 

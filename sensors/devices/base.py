@@ -125,7 +125,7 @@ class RangeSensorConfig(SensorConfig):
 
 @runtime_checkable
 class WorldView(Protocol):
-    """What sensor models read from the world (uavsim.world.World implements it)."""
+    """What sensor models read from the world (uavsim.world.assembly.World implements it)."""
 
     raycaster: object                    # sensors.raycast.RayCaster
     obstacle_geom_ids: np.ndarray        # (n,) geom id per obstacle

@@ -54,7 +54,7 @@ class Mount:
 def mount_offset(world, mount: Mount) -> tuple[np.ndarray, np.ndarray]:
     """Pose of the sensor in the aircraft body frame: (position [m], R_body_sensor).
 
-    ``world`` must provide ``site_offset(site)`` (uavsim.world.World does);
+    ``world`` must provide ``site_offset(site)`` (uavsim.world.assembly.World does);
     a missing site raises ValueError naming the allowed sites.
     """
     p_site, R_site = world.site_offset(mount.site)

@@ -294,7 +294,7 @@ class Radar:
         cfg, motion, n = self.config, world.motion, len(world.obstacle_geom_ids)
         A = np.asarray(motion.positions(0.0), dtype=float).reshape(n, 3)
         V = np.asarray(motion.velocities(0.0), dtype=float).reshape(n, 3)
-        # straight lines (and static): p(t) = A + V t bit for bit, checked like uavsim.encounter's mover update
+        # straight lines (and static): p(t) = A + V t bit for bit, checked like uavsim.encounter.closed_loop's mover update
         linear = all(np.array_equal(A + V * t, motion.positions(t)) for t in (0.37, 12.5, 1e3))
         chord = getattr(world, "chord_error_m", None)
         m = max(n, 1)

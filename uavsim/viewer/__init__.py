@@ -14,7 +14,7 @@ simulation module imports meshcat, so a run without a viewer pays nothing):
 - :mod:`.live`: ``LiveViewer``, the live runner hook (30 Hz of sim time);
 - :mod:`.server`: a meshcat server bound to 127.0.0.1 only;
 - :mod:`.static`: the offline HTML page builder (meshcat's bundle inlined);
-- :mod:`.encounter_view`: the closed loop (uavsim.encounter) seen by the viewer;
+- :mod:`.encounter_view`: the closed loop (uavsim.encounter.closed_loop) seen by the viewer;
 - :mod:`.demo`: a flight to watch (runner + world, no sensing);
 - :mod:`.cli`: ``uavsim view``.
 """

@@ -9,7 +9,7 @@
 ``add_view_command(subparsers)`` registers the subcommand (``uavsim.cli``).
 The meshcat server listens on 127.0.0.1 only; the URL is printed.
 
-A scenario is flown by ``uavsim.encounter.build`` (the closed loop) with one
+A scenario is flown by ``uavsim.encounter.closed_loop.build`` (the closed loop) with one
 more runner hook at ``--rate-hz`` feeding the live viewer and a recorder
 (:mod:`uavsim.viewer.encounter_view`); afterwards ``--record`` saves the
 run (with its model and overlays) and ``--export`` writes the HTML replay.
@@ -127,12 +127,12 @@ def _overlays_from_meta(meta: dict):
 
 
 def view_scenario(args) -> int:
-    """Fly a scenario closed-loop (uavsim.encounter) with the live viewer; or the flight demo."""
+    """Fly a scenario closed-loop (uavsim.encounter.closed_loop) with the live viewer; or the flight demo."""
     from .encounter_view import fly
 
     if args.target == "demo":
         return view_demo(args)
-    from uavsim.scenario import ScenarioError, load_scenario
+    from uavsim.encounter.scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.target)

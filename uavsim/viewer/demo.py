@@ -1,7 +1,7 @@
 """A flight to watch until the closed-loop encounter runner exists: real physics, no avoidance.
 
-The aerosonde4 airframe flies the multi-rate :class:`uavsim.runner.Runner`
-(coefficient aerodynamics, autopilot) through a :func:`uavsim.world.build_world`
+The aerosonde4 airframe flies the multi-rate :class:`uavsim.flight.runner.Runner`
+(coefficient aerodynamics, autopilot) through a :func:`uavsim.world.assembly.build_world`
 world holding a moving obstacle that crosses its path ahead, and a static
 tower off to the side. The autopilot holds course north at 100 m, then turns right to
 course 60 deg at 20 s; nothing senses or avoids the obstacle (that is the
@@ -27,9 +27,9 @@ SAFETY_MARGIN_M = 5.0
 
 def demo_world():
     """(World, obstacles) for the demo: a 6 m sphere drifting west across the path, a tower."""
-    from uavsim.airframe import airframe_xml_path
-    from uavsim.obstacles import Linear, Obstacle, Shape, Static
-    from uavsim.world import build_world
+    from uavsim.flight.airframe import airframe_xml_path
+    from uavsim.world.obstacles import Linear, Obstacle, Shape, Static
+    from uavsim.world.assembly import build_world
 
     # Crossing: the aircraft (15 m/s north from (0, -150)) reaches y = 75 at t = 15 s;
     # the sphere, moving west at 4 m/s, is 20 m east of it then (a near miss, 14 m clear).
@@ -46,8 +46,8 @@ def demo_world():
 def fly_demo(duration_s: float = 60.0, rate_hz: float = 30.0, viewer=None):
     """Fly the demo for ``duration_s`` [s]; returns (Recording, zones, planned path (N, 3))."""
     from planners.command import Command
-    from uavsim.runner import Runner
-    from uavsim.scenario_flight import FlightScenario
+    from uavsim.flight.runner import Runner
+    from uavsim.flight.flight_scenario import FlightScenario
 
     from .record import Recorder
     from .replay import Zone

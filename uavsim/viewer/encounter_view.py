@@ -1,4 +1,4 @@
-"""The closed-loop encounter (uavsim.encounter) seen by the viewer.
+"""The closed-loop encounter (uavsim.encounter.closed_loop) seen by the viewer.
 
 :func:`attach` adds one runner hook (30 Hz by default) that hands the live
 viewer and/or the recorder what the loop knows at that tick:
@@ -9,7 +9,7 @@ viewer and/or the recorder what the loop knows at that tick:
   position ellipsoids);
 - ``loop.fits``: the fitted superellipsoid of each track (redrawn only when
   a new fit replaces the previous one), placed where the planner uses it:
-  the fit's centre carried along by the track velocity (uavsim.encounter
+  the fit's centre carried along by the track velocity (uavsim.encounter.closed_loop
   ``ClosedLoop.obstacle_set``);
 - sensor rays: one segment from the sensor to each range return delivered
   since the previous frame (needs the loop's detection record);
@@ -128,8 +128,8 @@ def fly(scenario, *, live: bool = True, rate_hz: float = 30.0, realtime: bool = 
 
     The caller closes the viewer (``viewer.close()``) when done with it.
     """
-    from uavsim.encounter import build
-    from uavsim.runner import SimulationError
+    from uavsim.encounter.closed_loop import build
+    from uavsim.flight.runner import SimulationError
 
     from .live import LiveOptions, LiveViewer
     from .record import Recorder

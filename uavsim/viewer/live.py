@@ -248,7 +248,7 @@ class LiveViewer:
             del self._shapes[sid]
 
     def attach(self, runner, rate_hz: float | None = None, extras=None) -> None:
-        """Register this viewer as a hook of a :class:`uavsim.runner.Runner`.
+        """Register this viewer as a hook of a :class:`uavsim.flight.runner.Runner`.
 
         It fires at ``rate_hz`` (default: the viewer's rate) with the pose
         interpolated at the tick (``runner.pose_at``); ``extras()``, if

@@ -48,10 +48,10 @@ import math
 from dataclasses import dataclass
 
 from planners.command import Command
-from uavsim.aerodynamics import effective_longitudinal, trim_point
-from uavsim.airframe import GRAVITY_MPS2, Airframe
-from uavsim.attitude import wrap_pi
-from uavsim.propulsion import max_thrust_n, throttle_for_thrust
+from uavsim.flight.aerodynamics import effective_longitudinal, trim_point
+from uavsim.flight.airframe import GRAVITY_MPS2, Airframe
+from uavsim.flight.attitude import wrap_pi
+from uavsim.flight.propulsion import max_thrust_n, throttle_for_thrust
 
 
 @dataclass
@@ -313,7 +313,7 @@ class Autopilot:
         x = hdot_c / V
         x = x if x < 0.5 else 0.5
         gamma_c = math.asin(x if x > -0.5 else -0.5)
-        # trim at (V, phi, gamma_c): small-angle CG model (uavsim.aerodynamics.trim_point)
+        # trim at (V, phi, gamma_c): small-angle CG model (uavsim.flight.aerodynamics.trim_point)
         cbank = 0.2 if 0.2 > cphi else cphi
         cg, sg = math.cos(gamma_c), math.sin(gamma_c)
         cl_req = cg / cbank * weight / qS

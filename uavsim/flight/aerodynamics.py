@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uavsim.airframe import Airframe
+from uavsim.flight.airframe import Airframe
 
 _EXP_MAX = 700.0
 
@@ -192,7 +192,7 @@ def trim_point(airframe: Airframe, airspeed_mps: float, bank_rad: float = 0.0, c
     drag plus W sin(gamma).  Small-angle design model (no stall blend): used for
     autopilot feedforward and initial conditions, not for the flown dynamics.
     """
-    from uavsim.propulsion import throttle_for_thrust
+    from uavsim.flight.propulsion import throttle_for_thrust
 
     e = effective_longitudinal(airframe)
     V = airspeed_mps

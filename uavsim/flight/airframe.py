@@ -58,7 +58,7 @@ class Airframe:
         oswald_e: Oswald efficiency in the drag polar.
         stall_M, alpha0_rad: stall blend sharpness and angle (Beard eq. 4.10).
         coefficients: name -> value, every name in COEFFICIENT_NAMES.
-        S_prop_m2, C_prop, k_motor_mps: propeller model (uavsim.propulsion).
+        S_prop_m2, C_prop, k_motor_mps: propeller model (uavsim.flight.propulsion).
         elevator_max_rad, aileron_max_rad, rudder_max_rad: surface travel (+-).
         source_path: the coefficient file it came from.
     """
@@ -157,7 +157,7 @@ class Airframe:
     def lift_curve_max(self) -> tuple[float, float]:
         """Maximum of the blended static lift curve CL(alpha): (CL_max, alpha at CL_max [rad])."""
         if "lift_max" not in self._cache:
-            from uavsim.aerodynamics import lift_coefficient_static
+            from uavsim.flight.aerodynamics import lift_coefficient_static
 
             k = self.coefficients
             key = (self.stall_M, self.alpha0_rad, k["C_L_0"], k["C_L_alpha"])  # all the curve depends on

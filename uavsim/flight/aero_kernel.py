@@ -3,9 +3,9 @@
 ``airframe_wrench`` does in one compiled call what ``Runner._advance`` did
 in Python floats before every ``mj_step``: the body rotation from the free
 joint's quaternion, the air-relative velocity in FLU body axes, the
-coefficient model of ``uavsim.aerodynamics.AeroModel.forces_moments``
+coefficient model of ``uavsim.flight.aerodynamics.AeroModel.forces_moments``
 (B&M eqs 4.9-4.19, same formulas in the same order), the propeller thrust
-T = k (k_m^2 delta_t^2 - Va^2) of ``uavsim.propulsion`` (B&M 4.18, zero
+T = k (k_m^2 delta_t^2 - Va^2) of ``uavsim.flight.propulsion`` (B&M 4.18, zero
 when negative), and the world-frame force and moment written into
 ``xfrc_applied`` of the airframe body. ``AeroModel.forces_moments`` stays
 the readable reference; ``tests/test_flight_kernel.py`` checks the two

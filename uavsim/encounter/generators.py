@@ -2,7 +2,7 @@
 
 Every generator takes a *template* (plain scenario data: aircraft, route,
 sensors, tracking, planner...) and returns plain scenario data with the
-obstacles set; ``uavsim.scenario.scenario_from_dict`` validates it.
+obstacles set; ``uavsim.encounter.scenario.scenario_from_dict`` validates it.
 
 Geometry. The aircraft flies the template's route at its airspeed; its
 nominal (no-avoidance) position is ``nominal_positions``. A collision
@@ -20,7 +20,7 @@ Random encounters (thesis 8.1): "a random number of obstacles with random
 velocities", kept only when the aircraft would collide without avoidance.
 That check is exact truth on straight lines: the nominal path against every
 obstacle's motion (straight lines here; waypoint motion is honoured too), with the separation to the true shape of
-``uavsim.metrics`` sampled every 10 ms (``collides_without_avoidance``).
+``uavsim.encounter.metrics`` sampled every 10 ms (``collides_without_avoidance``).
 Each candidate is drawn from its own child SeedSequence of the generator
 seed, so the k-th kept scenario does not depend on how candidates are
 consumed elsewhere.
@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from uavsim.metrics import separation, surface_distance
-from uavsim.scenario import Scenario, ShapeConfig, ZonesConfig, scenario_from_dict
+from uavsim.encounter.metrics import separation, surface_distance
+from uavsim.encounter.scenario import Scenario, ShapeConfig, ZonesConfig, scenario_from_dict
 
 
 # --------------------------------------------------------------------------
@@ -98,7 +98,7 @@ def straight_line_separations(data: dict[str, Any], dt_s: float = 0.01) -> list[
     pos = nominal_positions(data, t)
     zones = _zones(data)
     out = []
-    from uavsim.scenario import ObstacleConfig, _build
+    from uavsim.encounter.scenario import ObstacleConfig, _build
 
     for i, ob in enumerate(data.get("obstacles", [])):
         c = _build(ObstacleConfig, ob, f"obstacles[{i}]").centers_at(t)

@@ -3,8 +3,8 @@
 Each physics step (dt = scenario.physics_dt_s):
 
 1. pre-step callbacks ``cb(runner)`` (e.g. moving mocap obstacles);
-2. aerodynamic force/moment (``uavsim.aerodynamics``) and thrust
-   (``uavsim.propulsion``, inlined in ``_advance``) from the current state and surfaces, written to
+2. aerodynamic force/moment (``uavsim.flight.aerodynamics``) and thrust
+   (``uavsim.flight.propulsion``, inlined in ``_advance``) from the current state and surfaces, written to
    ``data.xfrc_applied`` of the airframe body (world-frame force at the COM and
    world-frame torque);
 3. ``mujoco.mj_step``; the step counter n (an int) gives time n * dt exactly;
@@ -32,15 +32,15 @@ import mujoco
 import numpy as np
 
 from planners.command import Command
-from uavsim.aerodynamics import AeroModel
-from uavsim.airframe import Airframe, load_airframe, scene_xml_path
-from uavsim.contact_gate import ContactGate, contact_possible
-from uavsim.flight_kernel import airframe_wrench, pack_constants
-from uavsim.attitude import aviation_from_rotmat, euler_rates, quat_from_aviation, quat_to_rotmat
-from uavsim.autopilot import AircraftState, Autopilot, AutopilotConfig
-from uavsim.aerodynamics import trim_point
-from uavsim.scenario_flight import FlightScenario
-from uavsim.trajectory import TrajectoryLog
+from uavsim.flight.aerodynamics import AeroModel
+from uavsim.flight.airframe import Airframe, load_airframe, scene_xml_path
+from uavsim.flight.contact_gate import ContactGate, contact_possible
+from uavsim.flight.aero_kernel import airframe_wrench, pack_constants
+from uavsim.flight.attitude import aviation_from_rotmat, euler_rates, quat_from_aviation, quat_to_rotmat
+from uavsim.flight.autopilot import AircraftState, Autopilot, AutopilotConfig
+from uavsim.flight.aerodynamics import trim_point
+from uavsim.flight.flight_scenario import FlightScenario
+from uavsim.flight.trajectory import TrajectoryLog
 
 __all__ = ["Runner", "SimulationError", "SimulationDiverged", "GroundCollision", "AircraftState"]
 
@@ -100,7 +100,7 @@ class Runner:
     Args:
         scenario: the flight.
         model, data: an existing model/data holding the airframe (e.g. a world
-            built by uavsim.world); compiled from the airframe's scene.xml if omitted.
+            built by uavsim.world.assembly); compiled from the airframe's scene.xml if omitted.
         body_name: full name of the airframe body (e.g. "aerosonde4/airframe");
             by default ``prefix + "airframe"`` or the single body named "*/airframe".
         prefix: name prefix of the attached airframe ("" in its own scene).
@@ -172,12 +172,12 @@ class Runner:
         self._xfrc = data.xfrc_applied[self.body_id]
         self._qpos_view = data.qpos[self._qadr:self._qadr + 7]
         self._qvel_view = data.qvel[self._vadr:self._vadr + 6]
-        # the per-step wrench in one compiled call (uavsim.flight_kernel); controls refreshed per control tick
+        # the per-step wrench in one compiled call (uavsim.flight.aero_kernel); controls refreshed per control tick
         self._consts = pack_constants(self.aero._c, self._wind, self._tk, self.airframe.k_motor_mps)
         self._controls = np.zeros(4)
         self._wrench = airframe_wrench
         self._init_state()
-        # steps with no contact possible skip MuJoCo's collision stage (exact; uavsim.contact_gate)
+        # steps with no contact possible skip MuJoCo's collision stage (exact; uavsim.flight.contact_gate)
         self.contact_gate = ContactGate.build(model, data, self.body_id)
         self._prev_qpos = data.qpos[self._qadr:self._qadr + 7].copy()
         self._prev_t = 0.0
@@ -472,7 +472,7 @@ class Runner:
         return self.log
 
     def _advance(self, n_end: int) -> None:
-        """The physics loop: pre-step callbacks, the airframe wrench (``uavsim.flight_kernel``), mj_step,
+        """The physics loop: pre-step callbacks, the airframe wrench (``uavsim.flight.aero_kernel``), mj_step,
         then whatever hooks, control and logging fall due."""
         model, data = self.model, self.data
         qpos, qvel, xf = self._qpos_view, self._qvel_view, self._xfrc

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from uavsim.airframe import Airframe
+from uavsim.flight.airframe import Airframe
 
 
 def thrust_n(airframe: Airframe, airspeed_mps: float, throttle: float) -> float:

@@ -3,7 +3,7 @@
 An :class:`Obstacle` is an inert description (frozen dataclass) of one
 obstacle: its shape (box, sphere, cylinder, ellipsoid or the superellipsoid
 of thesis eq. 4.40), its size, its yaw and its motion. Metrics and sensor
-models read the truth from here; ``uavsim.world`` turns it into MuJoCo geoms
+models read the truth from here; ``uavsim.world.assembly`` turns it into MuJoCo geoms
 (static ones in the world body, moving ones as mocap bodies).
 
 Motions (all translation only; an obstacle keeps its yaw):
@@ -259,7 +259,7 @@ class Obstacle:
                               yaw_rad=self.yaw_rad, velocity_mps=tuple(self.velocity_at(t_s)))
 
     def to_dict(self) -> dict:
-        """Plain JSON-able form (stored in world MJCF files, see uavsim.world)."""
+        """Plain JSON-able form (stored in world MJCF files, see uavsim.world.assembly)."""
         m = self.motion
         if isinstance(m, Static):
             motion = {"kind": "static", "position_m": list(m.position_m)}

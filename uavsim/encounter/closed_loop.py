@@ -1,13 +1,13 @@
 """One closed-loop encounter, end to end.
 
-    world (uavsim.world, obstacles moving)        -> MuJoCo model + data
+    world (uavsim.world.assembly, obstacles moving)        -> MuJoCo model + data
     sensors at their own rates (runner hooks)     -> Detections
     [fusion of overlapping sensors, optional]     -> fused WORLD detections (sensors.fusion)
     TrackManager (sensors.tracking.manager)       -> Tracks
     superellipsoid fit per track (sensors.shapes) -> bounding radius and centre
     ZonePolicy + PotentialFieldAvoider (planners) -> Command
     Runner: autopilot, aerodynamics, physics      -> trajectory log
-    uavsim.metrics against the TRUE shapes        -> EncounterResult
+    uavsim.encounter.metrics against the TRUE shapes        -> EncounterResult
 
 Data flow inside the loop, per tick of each hook (runner time t):
 
@@ -41,7 +41,7 @@ Data flow inside the loop, per tick of each hook (runner time t):
   planners.zones.ZonePolicy; the avoider's Command is the runner's new
   command.
 
-Randomness: the run's SeedSequence (``uavsim.scenario.seed_sequence`` or
+Randomness: the run's SeedSequence (``uavsim.encounter.scenario.seed_sequence`` or
 the sweep's per-run one) is spawned into one Generator per sensor and one
 for the fitter's subsampling, in a fixed order; nothing else draws.
 
@@ -79,16 +79,16 @@ from sensors.tracking.converted import Conversion, ConvertedMeasurementFilter  #
 from sensors.tracking.ekf import SphericalEKF  # noqa: E402
 from sensors.tracking.kalman import CVKalmanFilter  # noqa: E402
 from sensors.tracking.manager import TrackManager  # noqa: E402
-from uavsim.airframe import airframe_xml_path  # noqa: E402
-from uavsim.metrics import ObstacleTruth, RunMetrics, compute_metrics  # noqa: E402
-from uavsim.obstacles import Obstacle, Shape  # noqa: E402
-from uavsim.runner import Runner, SimulationError  # noqa: E402
+from uavsim.flight.airframe import airframe_xml_path  # noqa: E402
+from uavsim.encounter.metrics import ObstacleTruth, RunMetrics, compute_metrics  # noqa: E402
+from uavsim.world.obstacles import Obstacle, Shape  # noqa: E402
+from uavsim.flight.runner import Runner, SimulationError  # noqa: E402
 from uavsim.info import jsonable, provenance  # noqa: E402
-from uavsim.scenario import (Scenario, ScenarioError, config_hash, initial_course_rad, scenario_from_dict,  # noqa: E402
+from uavsim.encounter.scenario import (Scenario, ScenarioError, config_hash, initial_course_rad, scenario_from_dict,  # noqa: E402
                              scenario_to_dict, seed_sequence)
-from uavsim.scenario_flight import FlightScenario  # noqa: E402
-from uavsim.laser_kernel import CULL_EPS_M, laser_tick_geometry  # noqa: E402
-from uavsim.world import World, build_world  # noqa: E402
+from uavsim.flight.flight_scenario import FlightScenario  # noqa: E402
+from uavsim.encounter.laser_kernel import CULL_EPS_M, laser_tick_geometry  # noqa: E402
+from uavsim.world.assembly import World, build_world  # noqa: E402
 
 _POINT_WINDOW_S = 3.0
 
@@ -104,7 +104,7 @@ _CULL_MAX_SPHERES = 1024  # above this many geoms the laser rays go straight to 
 
 
 def _cull_geometry(world: World) -> tuple[bool, list, list, list | None]:
-    """What a laser ray can hit, for the exact cull of ``uavsim.laser_kernel.segment_may_hit``.
+    """What a laser ray can hit, for the exact cull of ``uavsim.encounter.laser_kernel.segment_may_hit``.
 
     (cull possible, planes [(c, n)], static bounding spheres [(c, r + eps)],
     linear movers [(a, v, r + eps)] or None). The geoms are those the
@@ -186,7 +186,7 @@ _SHAPES = {"sphere": Shape.SPHERE, "ellipsoid": Shape.ELLIPSOID, "superellipsoid
 
 
 def obstacle_truths(s: Scenario) -> tuple[Obstacle, ...]:
-    """The scenario's obstacles as ``uavsim.obstacles.Obstacle`` truths."""
+    """The scenario's obstacles as ``uavsim.world.obstacles.Obstacle`` truths."""
     out = []
     for i, o in enumerate(s.obstacles):
         sh = o.shape
@@ -416,7 +416,7 @@ class ClosedLoop:
     def _laser_tick(self, group: list[SensorHook]) -> Callable[[float, Runner], None]:
         """One runner hook for several single-ray rangefinders at one rate (e.g. the two LW20/C).
 
-        Per tick: one compiled call (``uavsim.laser_kernel``) interpolates the
+        Per tick: one compiled call (``uavsim.encounter.laser_kernel``) interpolates the
         body pose at the tick time as ``Runner.pose_floats_at`` does, forms each
         laser's origin p + R o and boresight R b and culls the rays that can
         reach no geom (exact); then one ``RayCaster.ray`` per remaining laser at
@@ -685,7 +685,7 @@ class ClosedLoop:
 class EncounterResult:
     """One flown encounter: metrics, logs and timing.
 
-    ``trajectory``: the runner's log columns (uavsim.trajectory.COLUMNS);
+    ``trajectory``: the runner's log columns (uavsim.flight.trajectory.COLUMNS);
     ``detections``: every delivered Detection (when recorded);
     ``tracks``: rows (t_s, track_id, x, y, z, vx, vy, vz, radius_m, fitted, sigma_pos_m)
     at each planning tick; ``timing_s``: perf_counter seconds per stage (empty for a run with
@@ -853,7 +853,7 @@ def write_outputs(result: EncounterResult, out_dir: str | Path) -> list[Path]:
     """trajectory.csv, detections.csv, tracks.csv and metrics.json in ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    from uavsim.trajectory import COLUMNS
+    from uavsim.flight.trajectory import COLUMNS
 
     traj = out / "trajectory.csv"
     arr = np.stack([result.trajectory[c] for c in COLUMNS], axis=1)

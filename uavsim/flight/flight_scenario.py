@@ -108,8 +108,8 @@ class FlightScenario:
         V_s sqrt(1/cos(bank_limit)) (the autopilot may bank that far at any
         speed); the upper bound is the level speed at full throttle.
         """
-        from uavsim.airframe import load_airframe
-        from uavsim.autopilot import flyable_airspeed_band
+        from uavsim.flight.airframe import load_airframe
+        from uavsim.flight.autopilot import flyable_airspeed_band
 
         af = load_airframe(self.airframe)
         lo, hi = flyable_airspeed_band(af, math.radians(self.bank_limit_deg))

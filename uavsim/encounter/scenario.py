@@ -1,6 +1,6 @@
 """Closed-loop encounter scenarios: TOML files read into frozen dataclasses.
 
-A scenario holds only values (inert configuration); ``uavsim.encounter``
+A scenario holds only values (inert configuration); ``uavsim.encounter.closed_loop``
 turns it into a running simulation. Every key is checked once, on load:
 an unknown key, a wrong type or a value out of range raises
 :class:`ScenarioError` (a ``ValueError``) whose message starts with the
@@ -94,12 +94,12 @@ class ShapeConfig:
 
     Gamma = |x/a|^(2p) + |y/b|^(2p) + |z/c|^(2p) = 1 on the surface, in the
     obstacle's own axes, rotated by ``yaw_deg`` about world +z from world +x
-    (counter-clockwise seen from above: MuJoCo's and ``uavsim.obstacles``'
+    (counter-clockwise seen from above: MuJoCo's and ``uavsim.world.obstacles``'
     convention for a shape's orientation, not an aviation heading), so yaw 0
     puts the ``a`` axis along world x (east). ``sphere`` uses ``radius_m``
     (a = b = c, p = 1); ``ellipsoid`` is p = 1; ``box`` is p -> infinity
     (a, b, c are half extents); ``superellipsoid`` takes ``p`` >= 1 (convex
-    shapes only, as ``uavsim.obstacles``); ``cylinder`` has its axis along z,
+    shapes only, as ``uavsim.world.obstacles``); ``cylinder`` has its axis along z,
     ``radius_m`` and half-height ``c_m``.
     """
 
@@ -141,7 +141,7 @@ class ObstacleConfig:
 
     ``motion = "constant_velocity"``: p(t) = position_m + velocity_mps t
     (static when the velocity is zero). ``motion = "waypoints"``: from
-    position_m through ``path_m`` at ``speed_mps`` (uavsim.obstacles.Waypoints),
+    position_m through ``path_m`` at ``speed_mps`` (uavsim.world.obstacles.Waypoints),
     stopping at the last point or, with ``loop``, starting again.
     """
 
@@ -155,8 +155,8 @@ class ObstacleConfig:
     loop: bool = F(False)
 
     def motion_model(self) -> Any:
-        """The ``uavsim.obstacles`` motion (Static, Linear or Waypoints) of this obstacle."""
-        from uavsim.obstacles import Linear, Static, Waypoints
+        """The ``uavsim.world.obstacles`` motion (Static, Linear or Waypoints) of this obstacle."""
+        from uavsim.world.obstacles import Linear, Static, Waypoints
 
         if self.motion == "waypoints":
             return Waypoints((tuple(self.position_m), *self.path_m), self.speed_mps, 0.0, self.loop)
@@ -315,7 +315,7 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    """Steps and rates of the flight core (uavsim.scenario_flight.FlightScenario).
+    """Steps and rates of the flight core (uavsim.flight.flight_scenario.FlightScenario).
 
     ``log_rate_hz`` >= 50 Hz so the metrics' fitness instants (20 ms) are
     resolved by the log.
@@ -556,7 +556,7 @@ def _semantic_checks(s: Scenario) -> None:
         if names.index(n) != i:
             raise _err(f"sensors[{i}].name", n, "duplicate sensor name")
     # An obstacle that already holds the aircraft at t = 0 is refused.
-    from uavsim.metrics import surface_distance  # local import: metrics imports this module
+    from uavsim.encounter.metrics import surface_distance  # local import: metrics imports this module
 
     p0 = np.asarray(s.aircraft.start_position_m, dtype=float)
     for i, ob in enumerate(s.obstacles):
@@ -586,7 +586,7 @@ def airframe_sites(airframe: str) -> list[str]:
     """Site names of ``models/aircraft/<airframe>/<airframe>.xml`` (via MuJoCo)."""
     import mujoco
 
-    from uavsim.airframe import airframe_xml_path
+    from uavsim.flight.airframe import airframe_xml_path
 
     try:
         path = airframe_xml_path(airframe)

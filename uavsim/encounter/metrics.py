@@ -2,7 +2,7 @@
 
 Everything here is a pure function of arrays: the aircraft's logged
 trajectory (times, positions, roll), the true obstacle centres at the same
-times and the true shapes of ``uavsim.scenario.ShapeConfig``.
+times and the true shapes of ``uavsim.encounter.scenario.ShapeConfig``.
 
 Separation is the distance from the aircraft reference point to the true
 surface (0 inside). Zones are that surface inflated by the margins of
@@ -46,7 +46,7 @@ def _local(shape: Any, center: np.ndarray, points: np.ndarray) -> np.ndarray:
     d = np.asarray(points, dtype=float) - np.asarray(center, dtype=float)
     yaw = math.radians(shape.yaw_deg)
     if yaw != 0.0:
-        # yaw about +z from +x (counter-clockwise, as uavsim.obstacles): local = R(-yaw) d
+        # yaw about +z from +x (counter-clockwise, as uavsim.world.obstacles): local = R(-yaw) d
         c, s = math.cos(yaw), math.sin(yaw)
         x = c * d[..., 0] + s * d[..., 1]
         y = -s * d[..., 0] + c * d[..., 1]

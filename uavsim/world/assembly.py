@@ -45,7 +45,7 @@ import numpy as np  # noqa: E402
 from dm_control import mjcf  # noqa: E402
 
 from sensors.raycast import RayCaster, group_mask  # noqa: E402
-from uavsim.obstacles import Linear, MotionTable, Obstacle, Shape, Static  # noqa: E402
+from uavsim.world.obstacles import Linear, MotionTable, Obstacle, Shape, Static  # noqa: E402
 
 __all__ = ["World", "world_mjcf", "build_world", "load_obstacles", "write_world", "TRUTH_TEXT_NAME"]
 
@@ -202,7 +202,7 @@ class World:
             d.mocap_pos[self.mover_mocap_ids] = self.motion.positions(t_s)[self.mover_indices]
 
     def bind_runner(self, runner) -> None:
-        """Move the mocap obstacles before every physics step of ``runner`` (uavsim.runner.Runner)."""
+        """Move the mocap obstacles before every physics step of ``runner`` (uavsim.flight.runner.Runner)."""
         if len(self.mover_indices):
             runner.add_pre_step(lambda r: self.set_time(r.time_s, r.data))
 
@@ -406,8 +406,8 @@ def build_world(obstacles=(), *, airframe=None, world_xml=None, ground: bool = T
 
 
 def example_worlds() -> dict[str, tuple[Obstacle, ...]]:
-    """The example worlds shipped in models/worlds/ (regenerate: python -m uavsim.world)."""
-    from uavsim.obstacles import Waypoints
+    """The example worlds shipped in models/worlds/ (regenerate: python -m uavsim.world.assembly)."""
+    from uavsim.world.obstacles import Waypoints
 
     towers = tuple(
         [Obstacle(f"tower{i}", Shape.BOX, (3.0, 3.0, 30.0), Static((150.0 + 60 * i, (-1) ** i * 25.0, 30.0)),

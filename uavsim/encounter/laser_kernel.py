@@ -6,7 +6,7 @@ decides whether to cast at all:
 
 1. the body pose at the tick time t inside the last physics step [t0, t1]:
    position linear, orientation by slerp (the same interpolation as
-   ``uavsim.runner.Runner.pose_floats_at``);
+   ``uavsim.flight.runner.Runner.pose_floats_at``);
 2. each laser's origin p = x + R o and unit boresight d = R b;
 3. the exact cull: the segment
    [p, p + r_max d] crosses a plane or enters a bounding sphere (static

@@ -1,0 +1,24 @@
+"""What an installed copy contains: every package of the source tree, the models and the scenarios."""
+
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_package_folder_is_in_pyproject():
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for top in ("uavsim", "sensors", "planners", "experiments")
+             for p in (ROOT / top).rglob("__init__.py") if "__pycache__" not in p.parts}
+    assert found <= listed, f"packages missing from pyproject.toml: {sorted(found - listed)}"
+    assert "uavsim.models" in listed
+
+
+def test_shipped_scenarios_are_package_data():
+    from uavsim.paths import scenario_path, scenarios_dir
+
+    names = sorted(p.stem for p in scenarios_dir().glob("*.toml"))
+    assert names == ["angled_30", "head_on", "random_5", "standard"]
+    assert scenario_path("head_on").parent == ROOT / "uavsim" / "scenarios"
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    assert "scenarios/*.toml" in data["uavsim"]
