@@ -18,7 +18,7 @@ import math
 import statistics
 import time
 
-from planners.command import Command
+from uavsim.flight.command import Command
 from uavsim.flight.runner import Runner
 from uavsim.flight.flight_scenario import FlightScenario
 

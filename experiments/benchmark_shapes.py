@@ -25,7 +25,7 @@ from experiments.shape_fitting import scan_superellipsoid  # noqa: E402
 from sensors.shapes.clustering import euclidean_clusters  # noqa: E402
 from sensors.shapes.fitting import FitConfig, fit_superellipsoid  # noqa: E402
 from sensors.shapes.reconstruction import LidarReconstructor  # noqa: E402
-from sensors.shapes.superellipsoid import Superellipsoid  # noqa: E402
+from uavsim.world.superellipsoid import Superellipsoid  # noqa: E402
 
 
 def _cpu_ms(fn, repeats: int) -> tuple[float, float]:

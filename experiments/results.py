@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from uavsim.info import jsonable as _jsonable
-from uavsim.info import package_versions, provenance
+from uavsim.provenance import jsonable as _jsonable
+from uavsim.provenance import package_versions, provenance
 from uavsim.encounter.scenario import config_hash
 
 
@@ -53,7 +53,7 @@ def write_results(
     """Write ``out_dir/results.json`` and return its path.
 
     ``inputs`` must hold the seed (``"seed"``); package versions are added, and the provenance
-    (``uavsim.info.provenance``: versions, project version and git commit, fast paths, the hash of
+    (``uavsim.provenance.provenance``: versions, project version and git commit, fast paths, the hash of
     the inputs and the seed).
     """
     if "seed" not in inputs:

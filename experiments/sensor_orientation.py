@@ -75,7 +75,7 @@ from experiments.optimize import (
 )
 from experiments.report import Report, plot_convergence, write_csv
 from experiments.results import Check, write_results
-from uavsim.info import jsonable as _jsonable
+from uavsim.provenance import jsonable as _jsonable
 from uavsim.encounter.generators import RandomEncounterParams, random_encounters
 from uavsim.encounter.metrics import aggregate
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict

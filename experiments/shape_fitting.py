@@ -45,7 +45,7 @@ from experiments.results import Check, write_results  # noqa: E402
 from sensors.shapes.fitting import FitConfig, OnlineShapeFitter, _fibonacci_sphere  # noqa: E402
 from sensors.shapes.reconstruction import LidarReconstructor  # noqa: E402
 from sensors.shapes.scoring import score_shapes  # noqa: E402
-from sensors.shapes.superellipsoid import Superellipsoid  # noqa: E402
+from uavsim.world.superellipsoid import Superellipsoid  # noqa: E402
 
 RANGE_M = 60.0
 N_RETURNS = 200

@@ -3,7 +3,7 @@
 Needs numpy only.
 """
 
-from planners.command import Command
+from uavsim.flight.command import Command
 from planners.closest_approach import PARALLEL_REL_EPS, cpa
 from planners.zones import SafetyZones, ZonePolicy, action_radius, collision_radius, safety_radius, turn_radius
 from planners.obstacle import ObstacleKind, ObstacleSet, ObstacleState

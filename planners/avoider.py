@@ -46,7 +46,7 @@ import numpy as np
 
 from planners._checks import finite_number, finite_vector
 from planners.closest_approach import cpa_rows
-from planners.command import Command
+from uavsim.flight.command import Command
 from planners.guidance import GuidanceConfig, command_from_xyz
 from planners.obstacle import ObstacleSet
 from planners.potential_field import (FieldConfig, attraction_xyz, obstacle_angle_xyz,

@@ -1,4 +1,4 @@
-"""Guidance: a desired velocity becomes autopilot set-points (planners.command.Command).
+"""Guidance: a desired velocity becomes autopilot set-points (uavsim.flight.command.Command).
 
 The planner never sets the velocity: it asks for a turn rate, a climb rate
 and an airspeed. The turn rate is a proportional course loop,
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners._checks import finite_number, finite_vector
-from planners.command import Command
+from uavsim.flight.command import Command
 from planners.zones import G_MPS2
 
 

@@ -7,7 +7,7 @@ import math
 import mujoco
 import pytest
 
-from planners.command import Command
+from uavsim.flight.command import Command
 from uavsim.flight.airframe import airframe_from_dict, available_airframes, load_airframe
 from uavsim.flight.autopilot import AutopilotConfig, flyable_airspeed_band
 from uavsim.paths import models_dir

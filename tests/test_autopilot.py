@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from planners.command import Command
+from uavsim.flight.command import Command
 from uavsim.flight.airframe import load_airframe
 from uavsim.flight.autopilot import AircraftState, Autopilot, AutopilotConfig
 

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavsim.cli_encounter import main as cli_main
+from uavsim.cli import main as cli_main
 from uavsim.encounter.closed_loop import run_encounter
 from uavsim.encounter.scenario import dump_toml, load_scenario, scenario_from_dict, scenario_to_dict, set_path, with_value
 from uavsim.sweep import grid_runs, read_results, results_fingerprint, run_sweep
@@ -53,7 +53,7 @@ def test_same_seed_same_results_serial_and_two_workers(tmp_path):
     # a run on its own (what ``uavsim run`` does) draws the same numbers as its sweep record
     alone = run_encounter(scenario_from_dict(runs[0].config, check_airframe=False), record=False)
     stored = ra[runs[0].key]["result"]["metrics"]
-    from uavsim.info import jsonable
+    from uavsim.provenance import jsonable
 
     assert jsonable(alone.metrics.as_dict()) == stored   # non-finite numbers stored as strict-JSON strings
 
@@ -98,7 +98,7 @@ def test_fusion_of_overlapping_sensors_feeds_the_tracker_and_avoids(fusion):
 
 
 def test_shipped_scenario_by_name_and_unknown_name():
-    from uavsim.cli_encounter import resolve_scenario
+    from uavsim.paths import resolve_scenario
 
     assert resolve_scenario("head_on") == SCEN / "head_on.toml"
     with pytest.raises(FileNotFoundError, match="not a shipped scenario .*angled_30"):

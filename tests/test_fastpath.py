@@ -1,5 +1,5 @@
 """Fast paths (uavsim.fastpath): decided by their self-checks, falling back with one warning, the same
-results either way; and the provenance every result carries (uavsim.info)."""
+results either way; and the provenance every result carries (uavsim.provenance)."""
 
 import importlib
 import json
@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from uavsim import fastpath
-from uavsim.info import FASTPATH_MODULES, check_fast_paths, provenance, versions_differ
+from uavsim.info import FASTPATH_MODULES, check_fast_paths
+from uavsim.provenance import provenance, versions_differ
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -8,7 +8,7 @@ import pytest
 from experiments.shape_fitting import scan_superellipsoid
 from sensors.shapes.fitting import FitConfig, OnlineShapeFitter, fit_superellipsoid, signed_distance_local
 from sensors.shapes.scoring import score_shapes
-from sensors.shapes.superellipsoid import Superellipsoid
+from uavsim.world.superellipsoid import Superellipsoid
 
 
 def _truth_box():

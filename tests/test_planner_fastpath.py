@@ -19,7 +19,7 @@ from planners import (AvoiderConfig, GlobalPath, ObstacleKind, ObstacleSet, Obst
 from planners._checks import finite_vector
 from planners.avoider import EngagementState, _Engagement
 from planners.closest_approach import cpa_rows, cpa_unchecked
-from planners.command import Command
+from uavsim.flight.command import Command
 from planners.guidance import GuidanceConfig, command_from_xyz, wrap_pi
 from planners.potential_field import K_HAT, attraction, attraction_xyz, obstacle_angle_xyz, repulsion_term
 from planners.rules import Manoeuvre

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from planners.command import Command
+from uavsim.flight.command import Command
 from uavsim.flight.runner import GroundCollision, Runner, SimulationDiverged
 from uavsim.flight.flight_scenario import FlightScenario
 from uavsim.flight.trajectory import COLUMNS, read_csv

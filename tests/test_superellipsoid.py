@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
-from sensors.shapes.superellipsoid import Superellipsoid, superellipsoid_volume
+from uavsim.world.superellipsoid import Superellipsoid, superellipsoid_volume
 
 
 def _dense_surface_world(s: Superellipsoid, n: int = 60000, seed: int = 0) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sensors.shapes.scoring import sample_interior, score_shapes
-from sensors.shapes.superellipsoid import Superellipsoid
+from uavsim.world.superellipsoid import Superellipsoid
 
 
 def test_nested_spheres_have_closed_form_scores():

@@ -121,7 +121,7 @@ def test_ray_backend_without_ray_is_a_clear_error(tmp_path):
 def test_uavsim_sweep_cli_grid_resume_and_bad_set(tmp_path, capsys):
     from pathlib import Path
 
-    from uavsim.cli_encounter import main
+    from uavsim.cli import main
 
     scen = str(Path(__file__).resolve().parents[1] / "uavsim" / "scenarios" / "head_on.toml")
     out = tmp_path / "s.jsonl"

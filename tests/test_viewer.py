@@ -357,7 +357,7 @@ def _repo_root():
 
 
 def test_cli_exports_recording(model, tmp_path):
-    from uavsim.viewer.cli import main
+    from uavsim.cli import main
 
     rec = _recording(model).save(tmp_path / "run.npz")
     out = tmp_path / "run.html"

@@ -1,4 +1,9 @@
-"""The ``uavsim`` command.
+"""The ``uavsim`` command, one parser for all of it: ``uavsim run | sweep | view | demo | info | schema``.
+
+    uavsim run head_on [--out DIR] [--set aircraft.airspeed_mps=12]
+    uavsim sweep angled_30 --set aircraft.airspeed_mps=10,15 --repeat 5 --out sweep.jsonl [--workers 2]
+    uavsim sweep standard --random 50 --out random50.jsonl
+    uavsim view head_on [--export run.html]   |   uavsim info   |   uavsim schema
 
 Subcommands register themselves with the ``@subcommand`` decorator: a small
 function that adds its arguments to the parser it is given and returns the
@@ -17,11 +22,18 @@ one such function to this module::
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
 import time
+from pathlib import Path
 from typing import Callable
+
+from uavsim.encounter.scenario import ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict, set_path
+from uavsim.paths import resolve_scenario
+from uavsim.provenance import jsonable
+from uavsim.sweep import parse_set_option
 
 _SUBCOMMANDS: list[tuple[str, str, Callable[[argparse.ArgumentParser], Callable[[argparse.Namespace], int]]]] = []
 
@@ -52,7 +64,7 @@ def _demo(parser: argparse.ArgumentParser):
     def run(args: argparse.Namespace) -> int:
         import numpy as np
 
-        from planners.command import Command
+        from uavsim.flight.command import Command
         from uavsim.flight.runner import Runner
         from uavsim.flight.flight_scenario import FlightScenario
 
@@ -95,12 +107,187 @@ def _info(parser: argparse.ArgumentParser):
     return run
 
 
-from uavsim.cli_encounter import RUN_HELP, SWEEP_HELP, configure_run, configure_sweep  # noqa: E402
+def writable_dir(path: str, option: str) -> Path:
+    """``path`` as an output folder, created if needed and checked writable now (before any flying)."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"{option} {path}: exists and is not a folder (give a folder for the output files)")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(f"{option} {path}: cannot create the folder ({exc.strerror})") from None
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise PermissionError(f"{option} {path}: folder is not writable")
+    return p
+
+
+def writable_file(path: str, option: str) -> Path:
+    """``path`` as an output file: not a folder, its folder writable (checked now, before any flying)."""
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"{option} {path}: is a folder; give a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(f"{option} {path}: cannot create its folder {parent} ({exc.strerror})") from None
+    if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise PermissionError(f"{option} {path}: not writable")
+    return p
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 1") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v}: must be >= 1")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 0") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{v}: must be >= 0")
+    return v
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``uavsim run``: validate (the scenario, every --set, the output folder), fly, print, write."""
+    from uavsim.encounter.closed_loop import run_encounter, write_outputs
+    from uavsim.encounter.report import format_report
+
+    scenario = load_scenario(resolve_scenario(args.scenario))
+    if args.set:
+        data = scenario_to_dict(scenario)
+        for text in args.set:
+            path, values = parse_set_option(text)
+            if len(values) != 1:
+                raise ScenarioError(f"--set {text!r}: uavsim run takes one value per field (sweep takes lists)")
+            data = set_path(data, path, values[0])
+        scenario = scenario_from_dict(data)
+    if args.out:
+        writable_dir(args.out, "--out")
+    result = run_encounter(scenario)
+    print(format_report(result, args.scenario))
+    if args.out:
+        out = write_outputs(result, args.out)
+        print(f"\nwrote {', '.join(p.name for p in out)} to {args.out}")
+    if args.json:
+        print(json.dumps(jsonable(result.metrics.as_dict()), indent=2, allow_nan=False))
+    return 1 if (args.fail_on_collision and result.metrics.collision) else 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``uavsim sweep``: refuse conflicting options, validate every run (mount sites included) and the
+    results file before flying any; an airspeed the airframe cannot fly is refused per run when the run
+    comes up, and recorded as that run's result."""
+    from uavsim.encounter.generators import RandomEncounterParams, random_encounters
+    from uavsim.encounter.metrics import aggregate
+    from uavsim.sweep import RunSpec, grid_runs, ordered_results, read_results, run_sweep
+
+    if args.random and len(args.scenarios) > 1:
+        raise ValueError(f"--random {args.random} builds random encounters on one scenario; "
+                         f"{len(args.scenarios)} given ({', '.join(args.scenarios)})")
+    if args.backend == "serial" and args.workers is not None:
+        raise ValueError("--workers goes with --backend process or ray, not serial")
+    if args.address is not None and args.backend != "ray":
+        raise ValueError(f"--address goes with --backend ray, not {args.backend}")
+    writable_file(args.out, "--out")
+    read_results(args.out)   # an existing --out must be a results file (nothing is overwritten)
+    bases = [scenario_to_dict(load_scenario(resolve_scenario(p))) for p in args.scenarios]
+    if args.random:
+        params = RandomEncounterParams(n_obstacles_min=args.random_min, n_obstacles_max=args.random_max)
+        bases = random_encounters(bases[0], args.random, args.random_seed, params)
+    grid = dict(parse_set_option(s) for s in (args.set or []))
+    # each run keyed by its full resolved config (defaults filled in, numbers as floats)
+    runs = [RunSpec(scenario_to_dict(scenario_from_dict(r.config, check_airframe=True)), r.label)
+            for r in grid_runs(bases, grid, repeat=args.repeat)]
+    t0 = time.perf_counter()
+    summary = run_sweep(runs, "uavsim.encounter.closed_loop:run_config", args.out, backend=args.backend,
+                        workers=args.workers, address=args.address, progress=not args.no_progress)
+    wall = time.perf_counter() - t0
+    records = ordered_results(runs, args.out)
+    metrics = [r["result"]["metrics"] for r in records if "metrics" in r.get("result", {})]
+    agg = aggregate(metrics) if metrics else {"runs": len(records)}
+    refused = [r for r in records if r.get("result", {}).get("status") == "refused"]
+    print(f"sweep: {summary.total} runs ({summary.already_done} already in {args.out}, "
+          f"{summary.executed} run now in {wall:.1f} s, backend {args.backend}); "
+          f"{len(refused)} refused as infeasible")
+    for r in refused[:5]:
+        print(f"  refused {r['label']}: {r['result']['message']}")
+    print(json.dumps(jsonable(agg), indent=2, allow_nan=False))
+    return 0
+
+
+RUN_HELP = "fly one closed-loop encounter headless and print its verdict and metrics"
+SWEEP_HELP = "run many encounters (field grid, seeds, random encounters); resumable JSONL results"
+
+
+def configure_run(p: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    """Arguments of ``uavsim run``; returns the function that runs it (uavsim.cli registry)."""
+    p.add_argument("scenario", help="scenario TOML file, e.g. uavsim/scenarios/head_on.toml, or the name "
+                   "of a shipped one (head_on, angled_30, standard, random_5)")
+    p.add_argument("--set", action="append", metavar="PATH=VALUE",
+                   help="override one field by its dotted path (TOML value), e.g. aircraft.airspeed_mps=12; repeatable")
+    p.add_argument("--out", metavar="DIR", help="write trajectory.csv, detections.csv, tracks.csv, metrics.json")
+    p.add_argument("--json", action="store_true", help="also print the metrics as JSON")
+    p.add_argument("--fail-on-collision", action="store_true", help="exit status 1 on a collision")
+    return cmd_run
+
+
+def configure_sweep(p: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    """Arguments of ``uavsim sweep``; returns the function that runs it."""
+    p.add_argument("scenarios", nargs="+", help="scenario TOML file(s) or shipped scenario names")
+    p.add_argument("--set", action="append", metavar="PATH=V1,V2",
+                   help="vary a field (dotted path, TOML values; ';' separates list values); repeatable: grid")
+    p.add_argument("--repeat", type=_positive_int, default=1, help="runs per point with seed = seed + 0..N-1")
+    p.add_argument("--random", type=_count, default=0, metavar="N",
+                   help="replace the scenarios by N random collision courses (thesis 8.1) built on the first")
+    p.add_argument("--random-seed", type=int, default=0)
+    p.add_argument("--random-min", type=_positive_int, default=1, help="fewest obstacles per random encounter")
+    p.add_argument("--random-max", type=_positive_int, default=5, help="most obstacles per random encounter")
+    p.add_argument("--out", required=True, metavar="FILE.jsonl", help="results file (appended; resumable)")
+    p.add_argument("--backend", choices=("process", "serial", "ray"), default="process")
+    p.add_argument("--workers", type=_positive_int, default=None, help="processes (default: all cores)")
+    p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    p.add_argument("--no-progress", action="store_true")
+    return cmd_sweep
+
 
 subcommand("run", RUN_HELP)(configure_run)
 subcommand("sweep", SWEEP_HELP)(configure_sweep)
 
-from uavsim.viewer.cli import VIEW_HELP, configure_view  # noqa: E402
+
+VIEW_HELP = "watch an encounter in the browser (meshcat), live or replayed; export it to HTML"
+
+
+def configure_view(p: argparse.ArgumentParser):
+    """Add ``uavsim view`` arguments to ``p``; returns the run function (uavsim.cli registry)."""
+    p.description = ("Fly a scenario and show it live in meshcat, or replay a recorded run (.npz), "
+                     "served on 127.0.0.1 only; --export writes a self-contained HTML file that "
+                     "plays offline. TARGET 'demo' flies the viewer's flight demo.")
+    p.add_argument("target", help="scenario TOML file, a recording .npz, or 'demo'")
+    p.add_argument("--export", metavar="FILE.html", help="write the replay as a self-contained HTML file")
+    p.add_argument("--record", metavar="FILE.npz", help="(scenario) save the recording for later replay")
+    p.add_argument("--model", metavar="MJCF", help="(recording) MJCF file if the recording has no model")
+    p.add_argument("--camera", choices=("follow", "overview"), default="follow")
+    p.add_argument("--start-s", type=float, default=0.0, help="replay: time shown first [s]")
+    p.add_argument("--paused", action="store_true", help="replay: open paused at --start-s")
+    p.add_argument("--rate-hz", type=float, default=30.0, help="live drawing / recording rate [Hz]")
+    p.add_argument("--fast", action="store_true", help="live: do not pace the simulation to real time")
+    p.add_argument("--wait-browser", action="store_true", help="live: wait for a browser before flying")
+    p.add_argument("--no-serve", action="store_true", help="do not start the meshcat server (export only)")
+    p.add_argument("--hold-s", type=float, default=None, help="serve for this long, then exit (default: until Ctrl-C)")
+    p.add_argument("--duration-s", type=float, default=None, help="demo: flight time [s] (default 60)")
+    from uavsim.viewer.commands import cmd_view
+
+    return cmd_view
+
 
 subcommand("view", VIEW_HELP)(configure_view)
 
@@ -134,6 +321,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             raise
         msg = "input nested too deeply" if isinstance(exc, RecursionError) else " ".join(str(exc).split())
+        if isinstance(exc, FileNotFoundError) and exc.filename and str(exc.filename) not in msg:
+            msg = f"{exc.filename}: {msg}"
         print(f"uavsim {args.command}: {msg or type(exc).__name__} (--debug for the traceback)", file=sys.stderr)
         return 2
 

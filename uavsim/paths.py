@@ -41,3 +41,15 @@ def scenario_path(name: str) -> Path:
         names = sorted(p.stem for p in scenarios_dir().glob("*.toml"))
         raise FileNotFoundError(f"scenario {name!r}: not a shipped scenario ({', '.join(names)})")
     return path
+
+
+def resolve_scenario(arg: str) -> Path:
+    """A scenario file path, or the bare name of a shipped one (``head_on`` -> .../head_on.toml)."""
+    p = Path(arg)
+    if p.exists() or p.suffix:
+        return p
+    shipped = scenarios_dir() / f"{arg}.toml"
+    if shipped.exists():
+        return shipped
+    names = sorted(x.stem for x in scenarios_dir().glob("*.toml"))
+    raise FileNotFoundError(f"scenario {arg!r}: no such file, and not a shipped scenario ({', '.join(names)})")

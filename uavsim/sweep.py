@@ -39,7 +39,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from uavsim.info import jsonable, provenance, versions_differ
+from uavsim.provenance import jsonable, provenance, versions_differ
 from uavsim.encounter.scenario import ScenarioError, canonical_json, config_hash, seed_sequence_for, set_path
 
 class BackendUnavailable(RuntimeError):
@@ -309,7 +309,7 @@ def run_sweep(
     """Run every not-yet-finished run, appending each result as it finishes.
 
     Record per line: ``{"key", "label", "result", "wall_s", "provenance"}`` (provenance:
-    ``uavsim.info.provenance``, versions and fast paths of the process that ran it). ``backend``
+    ``uavsim.provenance.provenance``, versions and fast paths of the process that ran it). ``backend``
     is ``process`` (a local pool, ``workers`` processes, default
     ``os.cpu_count()``, 'spawn' context), ``serial`` (this process) or
     ``ray`` (``ray.init(address=address)``; needs ``pip install 'uavsim[ray]'``).

@@ -127,7 +127,7 @@ class RangeSensorConfig(SensorConfig):
 class WorldView(Protocol):
     """What sensor models read from the world (uavsim.world.assembly.World implements it)."""
 
-    raycaster: object                    # sensors.raycast.RayCaster
+    raycaster: object                    # uavsim.world.raycast.RayCaster
     obstacle_geom_ids: np.ndarray        # (n,) geom id per obstacle
     geom_obstacle: np.ndarray            # (ngeom,) obstacle index per geom, -1 for others
     bounding_radius_m: np.ndarray        # (n,)

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from sensors.shapes.superellipsoid import Superellipsoid
+from uavsim.world.superellipsoid import Superellipsoid
 from sensors.tracking.dimension_filter import DimensionFilter, dimension_gain
 
 __all__ = ["BOX_EXPONENT", "BoxEstimate", "min_area_rectangle", "symmetric_completion",

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sensors.shapes.superellipsoid import Superellipsoid
+from uavsim.world.superellipsoid import Superellipsoid
 
 __all__ = ["ShapeScore", "sample_interior", "score_shapes"]
 

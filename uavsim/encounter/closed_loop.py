@@ -83,7 +83,7 @@ from uavsim.flight.airframe import airframe_xml_path  # noqa: E402
 from uavsim.encounter.metrics import ObstacleTruth, RunMetrics, compute_metrics  # noqa: E402
 from uavsim.world.obstacles import Obstacle, Shape  # noqa: E402
 from uavsim.flight.runner import Runner, SimulationError  # noqa: E402
-from uavsim.info import jsonable, provenance  # noqa: E402
+from uavsim.provenance import jsonable, provenance  # noqa: E402
 from uavsim.encounter.scenario import (Scenario, ScenarioError, config_hash, initial_course_rad, scenario_from_dict,  # noqa: E402
                              scenario_to_dict, seed_sequence)
 from uavsim.flight.flight_scenario import FlightScenario  # noqa: E402
@@ -633,7 +633,7 @@ class ClosedLoop:
             prev = self.fits.get(tr.track_id)
             init = None
             if prev is not None:
-                from sensors.shapes.superellipsoid import Superellipsoid
+                from uavsim.world.superellipsoid import Superellipsoid
 
                 sh = prev.shape
                 c = prev.center_m + vel[j] * (t_s - prev.t_ref_s)

@@ -47,7 +47,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from planners.command import Command
+from uavsim.flight.command import Command
 from uavsim.flight.aerodynamics import effective_longitudinal, trim_point
 from uavsim.flight.airframe import GRAVITY_MPS2, Airframe
 from uavsim.flight.attitude import wrap_pi

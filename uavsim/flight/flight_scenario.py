@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from planners.command import Command
+from uavsim.flight.command import Command
 
 
 MAX_LOG_ROWS = 1e6   # the trajectory log is held in memory: 28 float64 columns, 224 MB at this size

@@ -31,7 +31,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from planners.command import Command
+from uavsim.flight.command import Command
 from uavsim.flight.aerodynamics import AeroModel
 from uavsim.flight.airframe import Airframe, load_airframe, scene_xml_path
 from uavsim.flight.contact_gate import ContactGate, contact_possible

@@ -45,7 +45,7 @@ def demo_world():
 
 def fly_demo(duration_s: float = 60.0, rate_hz: float = 30.0, viewer=None):
     """Fly the demo for ``duration_s`` [s]; returns (Recording, zones, planned path (N, 3))."""
-    from planners.command import Command
+    from uavsim.flight.command import Command
     from uavsim.flight.runner import Runner
     from uavsim.flight.flight_scenario import FlightScenario
 

@@ -11,7 +11,7 @@ MuJoCo model and data, the truth, and the sensors' :class:`RayCaster`.
 
 Geometry: boxes, spheres, cylinders (axis z) and ellipsoids are MuJoCo
 primitives (exact ray casts); superellipsoids (thesis eq. 4.40) are convex
-triangle meshes from ``sensors.shapes.superellipsoid`` with a stated chord
+triangle meshes from ``uavsim.world.superellipsoid`` with a stated chord
 error (``World.chord_error_m``). Static obstacles are geoms of the world
 body; moving ones are mocap bodies, added consecutively so their geoms form
 one contiguous id block (what the RayCaster needs), moved by
@@ -24,7 +24,7 @@ airframe does not use (0 for a Menagerie-style airframe with visual group 2
 sphere (for mj_geomDistance) in a third (4). The sensors' geomgroup masks
 hold only the static and mover groups, so no ray ever sees the airframe;
 the separate mover group lets single rays cast against the static geoms
-alone and test each mover at its own time (sensors.raycast).
+alone and test each mover at its own time (uavsim.world.raycast).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from dm_control import mjcf  # noqa: E402
 
-from sensors.raycast import RayCaster, group_mask  # noqa: E402
+from uavsim.world.raycast import RayCaster, group_mask  # noqa: E402
 from uavsim.world.obstacles import Linear, MotionTable, Obstacle, Shape, Static  # noqa: E402
 
 __all__ = ["World", "world_mjcf", "build_world", "load_obstacles", "write_world", "TRUTH_TEXT_NAME"]
@@ -60,7 +60,7 @@ def _yaw_quat(yaw: float) -> list[float]:
 @functools.lru_cache(maxsize=256)
 def _superellipsoid_mesh(obstacle: Obstacle):
     """Local-frame (centred, unyawed) mesh of a superellipsoid obstacle -> (trimesh, chord error)."""
-    from sensors.shapes.superellipsoid import Superellipsoid
+    from uavsim.world.superellipsoid import Superellipsoid
 
     a, b, c = obstacle.size_m
     se = Superellipsoid(a, b, c, *obstacle.exponents)

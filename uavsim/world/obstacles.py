@@ -21,7 +21,7 @@ Size conventions (metres, like MuJoCo's ``size``): box half-lengths (a, b, c);
 sphere (radius,); cylinder (radius, half-height) with its axis along z;
 ellipsoid and superellipsoid semi-axes (a, b, c). Yaw is the right-handed
 rotation about world +z from world +x (MuJoCo's convention, as in
-``sensors.shapes.superellipsoid``), not the aviation heading.
+``uavsim.world.superellipsoid``), not the aviation heading.
 """
 
 from __future__ import annotations
@@ -239,13 +239,13 @@ class Obstacle:
         return self.superellipsoid().bounding_radius_m
 
     def superellipsoid(self, t_s: float = 0.0):
-        """The obstacle as ``sensors.shapes.superellipsoid.Superellipsoid`` at t_s.
+        """The obstacle as ``uavsim.world.superellipsoid.Superellipsoid`` at t_s.
 
         Exact for ellipsoids (p = q = r = 1) and superellipsoids; boxes,
         spheres and cylinders are returned as their eq. 4.40 equivalents only
         for spheres (p = q = r = 1); other primitives raise ValueError.
         """
-        from sensors.shapes.superellipsoid import Superellipsoid
+        from uavsim.world.superellipsoid import Superellipsoid
 
         if self.shape is Shape.SPHERE:
             a = b = c = self.size_m[0]

@@ -1,4 +1,5 @@
-"""``uavsim view``: watch a run in the browser, live or replayed, or export it to HTML.
+"""What ``uavsim view`` does (its arguments are declared in ``uavsim.cli``): watch a run in the browser,
+live or replayed, or export it to HTML.
 
     uavsim view RUN.npz                      # replay a recording in the browser (scrub with Open Controls -> Animations)
     uavsim view RUN.npz --export run.html    # self-contained HTML file, no server
@@ -235,7 +236,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     try:
         check_view_args(args)
         if args.target != "demo" and not Path(args.target).exists():
-            from uavsim.cli_encounter import resolve_scenario
+            from uavsim.paths import resolve_scenario
 
             args.target = str(resolve_scenario(args.target))   # a shipped scenario's name
     except (ValueError, FileNotFoundError) as exc:
@@ -250,46 +251,3 @@ def cmd_view(args: argparse.Namespace) -> int:
     if target.suffix == ".npz":
         return view_recording(args)
     return view_scenario(args)
-
-
-VIEW_HELP = "watch an encounter in the browser (meshcat), live or replayed; export it to HTML"
-
-
-def configure_view(p: argparse.ArgumentParser):
-    """Add ``uavsim view`` arguments to ``p``; returns the run function (uavsim.cli registry)."""
-    p.description = ("Fly a scenario and show it live in meshcat, or replay a recorded run (.npz), "
-                     "served on 127.0.0.1 only; --export writes a self-contained HTML file that "
-                     "plays offline. TARGET 'demo' flies the viewer's flight demo.")
-    p.add_argument("target", help="scenario TOML file, a recording .npz, or 'demo'")
-    p.add_argument("--export", metavar="FILE.html", help="write the replay as a self-contained HTML file")
-    p.add_argument("--record", metavar="FILE.npz", help="(scenario) save the recording for later replay")
-    p.add_argument("--model", metavar="MJCF", help="(recording) MJCF file if the recording has no model")
-    p.add_argument("--camera", choices=("follow", "overview"), default="follow")
-    p.add_argument("--start-s", type=float, default=0.0, help="replay: time shown first [s]")
-    p.add_argument("--paused", action="store_true", help="replay: open paused at --start-s")
-    p.add_argument("--rate-hz", type=float, default=30.0, help="live drawing / recording rate [Hz]")
-    p.add_argument("--fast", action="store_true", help="live: do not pace the simulation to real time")
-    p.add_argument("--wait-browser", action="store_true", help="live: wait for a browser before flying")
-    p.add_argument("--no-serve", action="store_true", help="do not start the meshcat server (export only)")
-    p.add_argument("--hold-s", type=float, default=None, help="serve for this long, then exit (default: until Ctrl-C)")
-    p.add_argument("--duration-s", type=float, default=None, help="demo: flight time [s] (default 60)")
-    return cmd_view
-
-
-def add_view_command(subparsers) -> argparse.ArgumentParser:
-    """Register ``uavsim view`` on an argparse subparsers object."""
-    p = subparsers.add_parser("view", help=VIEW_HELP, description=VIEW_HELP)
-    p.set_defaults(func=configure_view(p))
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="uavsim")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_view_command(sub)
-    args = parser.parse_args(argv)
-    return int(args.func(args))
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
