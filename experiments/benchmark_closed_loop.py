@@ -46,10 +46,10 @@ from typing import Any
 
 import numpy as np
 
-from uavsim.paths import scenario_path
 from experiments.results import Check, write_results
 from uavsim.encounter.closed_loop import run_encounter
 from uavsim.encounter.scenario import Scenario, load_scenario, scenario_from_dict, scenario_to_dict, set_path
+from uavsim.paths import scenario_path
 
 STANDARD = scenario_path("standard")
 TARGET_RTF = 100.0

@@ -19,8 +19,8 @@ import statistics
 import time
 
 from uavsim.flight.command import Command
-from uavsim.flight.runner import Runner
 from uavsim.flight.flight_scenario import FlightScenario
+from uavsim.flight.runner import Runner
 
 
 def scenario(duration_s: float, physics_dt_s: float = 0.005, control_rate_hz: float = 50.0) -> FlightScenario:

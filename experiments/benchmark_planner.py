@@ -30,8 +30,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners import (AvoiderConfig, GlobalPath, ObstacleSet, OwnState, PointMass, PointMassConfig,
-                      PotentialFieldAvoider, SafetyZones, StraightToGoalAvoider, action_radius)
+from planners import (
+    AvoiderConfig,
+    GlobalPath,
+    ObstacleSet,
+    OwnState,
+    PointMass,
+    PointMassConfig,
+    PotentialFieldAvoider,
+    SafetyZones,
+    StraightToGoalAvoider,
+    action_radius,
+)
 
 
 @dataclass(frozen=True)

@@ -47,9 +47,9 @@ from experiments.results import Check, write_results  # noqa: E402
 from sensors.devices.lidar import Lidar  # noqa: E402
 from sensors.devices.presets import make_sensor, preset  # noqa: E402
 from sensors.frames import SensorPose, direction_from_angles, rot_z  # noqa: E402
-from uavsim.world.obstacles import Linear, Obstacle, Shape, Static  # noqa: E402
 from uavsim.paths import model_path  # noqa: E402
 from uavsim.world.assembly import build_world  # noqa: E402
+from uavsim.world.obstacles import Linear, Obstacle, Shape, Static  # noqa: E402
 
 ALT_M = 50.0
 
@@ -219,8 +219,8 @@ def closed_loop_budget(seed: int, repeats: int) -> dict:
     """
     from sensors.devices.base import SensorGroupHook, SensorHook
     from sensors.devices.mount import Mount
-    from uavsim.flight.runner import Runner
     from uavsim.flight.flight_scenario import FlightScenario
+    from uavsim.flight.runner import Runner
 
     rng = np.random.default_rng(seed)
     world = build_world(random_obstacles(5, rng), airframe=model_path("aircraft/aerosonde4/aerosonde4.xml"),
@@ -263,8 +263,8 @@ def lidar_in_the_loop(seed: int, duration_s: float = 0.5) -> dict:
     the LW20/C lidar (388 rays/s) and the thesis setting (50 sweeps/s over 70 deg, 7,000 rays/s),
     each ray at its own time inside the physics step."""
     from sensors.devices.lidar import LidarHook
-    from uavsim.flight.runner import Runner
     from uavsim.flight.flight_scenario import FlightScenario
+    from uavsim.flight.runner import Runner
 
     out = {}
     for name in ("lw20c_lidar", "lw20c_lidar_thesis"):

@@ -51,6 +51,7 @@ def run(out_dir: str | None = None, quick: bool = False) -> dict:
 
     from experiments.results import Check, write_results
     from uavsim.encounter.scenario import load_scenario
+    from uavsim.paths import scenario_path as shipped
     from uavsim.viewer.demo import fly_demo
     from uavsim.viewer.encounter_view import fly
     from uavsim.viewer.replay import ReplayOptions, export_html

@@ -51,9 +51,16 @@ import numpy as np
 from experiments.results import Check, write_results
 from sensors.consistency import average_bounds, nees, position_rmse
 from sensors.tracking import kalman
-from sensors.tracking.converted import Conversion, cartesian_to_spherical, convert
+from sensors.tracking.converted import (
+    Conversion,
+    cartesian_to_spherical,
+    convert,
+    standard,
+    unbiased_cov_given_truth,
+    unbiased_mo,
+    unbiased_point,
+)
 from sensors.tracking.ekf import spherical_update
-from sensors.tracking.converted import standard, unbiased_cov_given_truth, unbiased_mo, unbiased_point
 from sensors.tracking.los_ekf import los_update
 
 RADAR_ACCURACY_M = 0.22

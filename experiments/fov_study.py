@@ -35,14 +35,14 @@ from typing import Any
 
 import numpy as np
 
-from uavsim.paths import scenarios_dir
 from experiments import thesis_tables as tt
 from experiments.range_study import run_with_trajectory  # noqa: F401  (the run function, by name below)
-from experiments.report import Report, plot_trajectories, write_csv, study_main
+from experiments.report import Report, plot_trajectories, study_main, write_csv
 from experiments.results import Check, write_results
 from sensors.devices.lidar import LidarConfig
 from uavsim.encounter.generators import angled
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
+from uavsim.paths import scenarios_dir
 from uavsim.sweep import RunSpec, ordered_results, run_sweep
 
 SCENARIOS_DIR = scenarios_dir()

@@ -30,13 +30,13 @@ from typing import Any
 
 import numpy as np
 
-from uavsim.paths import scenarios_dir
 from experiments import thesis_tables as tt
 from experiments.benchmark_planner import EncounterSpec, fly_encounter
-from experiments.report import Report, plot_series, plot_trajectories, write_csv, study_main
+from experiments.report import Report, plot_series, plot_trajectories, study_main, write_csv
 from experiments.results import Check, write_results
 from uavsim.encounter.generators import head_on
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
+from uavsim.paths import scenarios_dir
 from uavsim.sweep import RunSpec, ordered_results, run_sweep
 
 SCENARIOS_DIR = scenarios_dir()

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from uavsim.encounter.scenario import config_hash
 from uavsim.provenance import jsonable as _jsonable
 from uavsim.provenance import package_versions, provenance
-from uavsim.encounter.scenario import config_hash
 
 
 @dataclass(frozen=True)

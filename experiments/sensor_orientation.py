@@ -63,7 +63,6 @@ from typing import Any
 
 import numpy as np
 
-from uavsim.paths import scenarios_dir
 from experiments import thesis_tables as tt
 from experiments.optimize import (
     DEConfig,
@@ -75,10 +74,11 @@ from experiments.optimize import (
 )
 from experiments.report import Report, plot_convergence, write_csv
 from experiments.results import Check, write_results
-from uavsim.provenance import jsonable as _jsonable
 from uavsim.encounter.generators import RandomEncounterParams, random_encounters
 from uavsim.encounter.metrics import aggregate
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
+from uavsim.paths import scenarios_dir
+from uavsim.provenance import jsonable as _jsonable
 from uavsim.sweep import RunSpec, ordered_results, run_sweep
 
 RUN_FN = "experiments.sensor_orientation:timed_run"

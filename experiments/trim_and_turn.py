@@ -34,10 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from experiments.results import Check, write_results
-from uavsim.flight.command import Command
 from uavsim.flight.airframe import GRAVITY_MPS2, load_airframe
-from uavsim.flight.runner import Runner
+from uavsim.flight.command import Command
 from uavsim.flight.flight_scenario import FlightScenario
+from uavsim.flight.runner import Runner
 
 AIRFRAME = "aerosonde4"
 SEED = 0

@@ -47,13 +47,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from uavsim.paths import scenarios_dir
 from experiments import thesis_tables as tt
 from experiments.benchmark_planner import EncounterSpec, fly_encounter
-from experiments.report import Report, plot_series, write_csv, study_main
+from experiments.report import Report, plot_series, study_main, write_csv
 from experiments.results import Check, write_results
 from uavsim.encounter.generators import head_on
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
+from uavsim.paths import scenarios_dir
 from uavsim.sweep import RunSpec, ordered_results, run_sweep
 
 RUN_FN = "uavsim.encounter.closed_loop:run_config"

@@ -3,19 +3,26 @@
 Needs numpy only.
 """
 
-from uavsim.flight.command import Command
+from planners.avoider import Avoider, AvoiderConfig, OwnState, Plan, PotentialFieldAvoider, StraightToGoalAvoider
 from planners.closest_approach import PARALLEL_REL_EPS, cpa
-from planners.zones import SafetyZones, ZonePolicy, action_radius, collision_radius, safety_radius, turn_radius
-from planners.obstacle import ObstacleKind, ObstacleSet, ObstacleState
-from planners.threats import Threat, find_threats, is_threat, threat_order
-from planners.rules import (EncounterType, FlightPhase, Manoeuvre, choose_manoeuvre, classify_encounter,
-                            flight_phase, manoeuvre_for, static_side)
-from planners.potential_field import FieldConfig, attraction, obstacle_angle, repulsion_gain, swirl
-from planners.waypoints import GlobalPath, WaypointTracker, find_closest
 from planners.guidance import GuidanceConfig, velocity_to_command
-from planners.avoider import (Avoider, AvoiderConfig, OwnState, Plan, PotentialFieldAvoider,
-                              StraightToGoalAvoider)
+from planners.obstacle import ObstacleKind, ObstacleSet, ObstacleState
 from planners.pointmass import PointMass, PointMassConfig
+from planners.potential_field import FieldConfig, attraction, obstacle_angle, repulsion_gain, swirl
+from planners.rules import (
+                            EncounterType,
+                            FlightPhase,
+                            Manoeuvre,
+                            choose_manoeuvre,
+                            classify_encounter,
+                            flight_phase,
+                            manoeuvre_for,
+                            static_side,
+)
+from planners.threats import Threat, find_threats, is_threat, threat_order
+from planners.waypoints import GlobalPath, WaypointTracker, find_closest
+from planners.zones import SafetyZones, ZonePolicy, action_radius, collision_radius, safety_radius, turn_radius
+from uavsim.flight.command import Command
 
 __all__ = [
     "Command", "PARALLEL_REL_EPS", "cpa",

@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 
-
 _F64 = np.dtype(np.float64)
 _isfinite = math.isfinite
 

@@ -46,14 +46,20 @@ import numpy as np
 
 from planners._checks import finite_number, finite_vector
 from planners.closest_approach import cpa_rows
-from uavsim.flight.command import Command
 from planners.guidance import GuidanceConfig, command_from_xyz
 from planners.obstacle import ObstacleSet
-from planners.potential_field import (FieldConfig, attraction_xyz, obstacle_angle_xyz,
-                                      repulsion_term)
-from planners.rules import (EncounterType, Manoeuvre, choose_manoeuvre, classify_encounter, flight_phase,
-                             horizontal_rule, static_side)
+from planners.potential_field import FieldConfig, attraction_xyz, obstacle_angle_xyz, repulsion_term
+from planners.rules import (
+    EncounterType,
+    Manoeuvre,
+    choose_manoeuvre,
+    classify_encounter,
+    flight_phase,
+    horizontal_rule,
+    static_side,
+)
 from planners.waypoints import GlobalPath, WaypointTracker
+from uavsim.flight.command import Command
 
 
 @dataclass(frozen=True, eq=False, init=False)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners._checks import finite_number, finite_vector
-from uavsim.flight.command import Command
 from planners.zones import G_MPS2
+from uavsim.flight.command import Command
 
 
 @dataclass(frozen=True)

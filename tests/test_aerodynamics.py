@@ -5,10 +5,15 @@ import math
 
 import pytest
 
-from uavsim.flight.aerodynamics import (AeroModel, effective_longitudinal, lift_coefficient_static, stall_blend,
-                                 trim_point)
+from uavsim.flight.aerodynamics import (
+    AeroModel,
+    effective_longitudinal,
+    lift_coefficient_static,
+    stall_blend,
+    trim_point,
+)
 from uavsim.flight.airframe import load_airframe
-from uavsim.flight.propulsion import thrust_n, throttle_for_thrust
+from uavsim.flight.propulsion import throttle_for_thrust, thrust_n
 
 AF = load_airframe("aerosonde4")
 AF0 = dataclasses.replace(AF, aero_ref_flu_m=(0.0, 0.0, 0.0))   # coefficients referred to the CG

@@ -7,11 +7,11 @@ import math
 import mujoco
 import pytest
 
-from uavsim.flight.command import Command
 from uavsim.flight.airframe import airframe_from_dict, available_airframes, load_airframe
 from uavsim.flight.autopilot import AutopilotConfig, flyable_airspeed_band
-from uavsim.paths import models_dir
+from uavsim.flight.command import Command
 from uavsim.flight.flight_scenario import FlightScenario
+from uavsim.paths import models_dir
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from uavsim.flight.command import Command
 from uavsim.flight.airframe import load_airframe
 from uavsim.flight.autopilot import AircraftState, Autopilot, AutopilotConfig
+from uavsim.flight.command import Command
 
 AF = load_airframe("aerosonde4")
 
@@ -75,8 +75,8 @@ def test_protections_keep_the_aircraft_out_of_stall():
     """Slow down hard while asked to climb steeply: height is traded for speed, alpha stays capped."""
     import numpy as np
 
-    from uavsim.flight.runner import Runner
     from uavsim.flight.flight_scenario import FlightScenario
+    from uavsim.flight.runner import Runner
 
     sc = FlightScenario(initial_airspeed_mps=17.0, duration_s=60.0, bank_limit_deg=30.0, commands=(
         (1.0, Command(airspeed_mps=8.0, turn_rate_radps=0.3, climb_rate_mps=3.0)),
@@ -91,8 +91,13 @@ def test_protections_keep_the_aircraft_out_of_stall():
 
 
 def test_attitude_conventions():
-    from uavsim.flight.attitude import (aviation_from_quat, course_from_velocity, quat_from_aviation, quat_to_rotmat,
-                                 wrap_pi)
+    from uavsim.flight.attitude import (
+        aviation_from_quat,
+        course_from_velocity,
+        quat_from_aviation,
+        quat_to_rotmat,
+        wrap_pi,
+    )
 
     for roll, pitch, heading in [(0.3, 0.1, 0.5), (-0.7, -0.3, 2.9), (0.1, 0.2, -2.0)]:
         q = quat_from_aviation(roll, pitch, heading)

@@ -5,8 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from planners import (Avoider, AvoiderConfig, Command, GlobalPath, ObstacleSet, OwnState, PotentialFieldAvoider,
-                      StraightToGoalAvoider)
+from planners import (
+    Avoider,
+    AvoiderConfig,
+    Command,
+    GlobalPath,
+    ObstacleSet,
+    OwnState,
+    PotentialFieldAvoider,
+    StraightToGoalAvoider,
+)
 from planners.zones import G_MPS2
 
 PATH = GlobalPath(np.array([[0.0, 300.0, 50.0], [200.0, 500.0, 60.0]]))
@@ -25,7 +33,7 @@ def _fly(avoider, steps=60, seed=0):
     obstacles = _obstacles(rng)
     p, chi, v = np.array([0.0, 0.0, 50.0]), 0.0, 12.0
     out = []
-    for k in range(steps):
+    for _ in range(steps):
         vel = np.array([v * math.sin(chi), v * math.cos(chi), 0.0])
         cmd = avoider.step(OwnState(p, vel), obstacles)
         out.append(cmd)

@@ -99,11 +99,11 @@ def demo_run():
 
 
 def _aircraft_colours(model):
-    from uavsim.viewer.live import _default_aircraft_body
+    from uavsim.viewer.drawing import default_aircraft_body
     from uavsim.viewer.scene import model_scene
 
     scene = model_scene(model)
-    air = _default_aircraft_body(model, scene)
+    air = default_aircraft_body(model, scene)
     return [g.rgba for g in scene.geoms if g.body_id == air]
 
 

@@ -5,8 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from planners import (ObstacleKind, ObstacleSet, ObstacleState, SafetyZones, ZonePolicy, action_radius,
-                      collision_radius, safety_radius, turn_radius)
+from planners import (
+    ObstacleKind,
+    ObstacleSet,
+    ObstacleState,
+    SafetyZones,
+    ZonePolicy,
+    action_radius,
+    collision_radius,
+    safety_radius,
+    turn_radius,
+)
 from planners.zones import G_MPS2
 
 

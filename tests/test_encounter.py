@@ -8,7 +8,14 @@ import pytest
 
 from uavsim.cli import main as cli_main
 from uavsim.encounter.closed_loop import run_encounter
-from uavsim.encounter.scenario import dump_toml, load_scenario, scenario_from_dict, scenario_to_dict, set_path, with_value
+from uavsim.encounter.scenario import (
+    dump_toml,
+    load_scenario,
+    scenario_from_dict,
+    scenario_to_dict,
+    set_path,
+    with_value,
+)
 from uavsim.sweep import grid_runs, read_results, results_fingerprint, run_sweep
 
 SCEN = Path(__file__).resolve().parents[1] / "uavsim" / "scenarios"

@@ -7,7 +7,7 @@ import pytest
 
 @pytest.mark.slow
 def test_benchmark_quick_writes_stage_costs(tmp_path):
-    from experiments.benchmark_closed_loop import run, with_obstacles, STANDARD
+    from experiments.benchmark_closed_loop import STANDARD, run, with_obstacles
     from uavsim.encounter.scenario import load_scenario
 
     res = run(tmp_path, quick=True)

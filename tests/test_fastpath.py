@@ -39,7 +39,7 @@ def test_compiled_kernels_equal_their_python_source(module):
     """Whichever path is active: each numba family's probe gives the same outputs compiled and run as
     Python (the comparison its self-check makes), and the bindings are restored afterwards."""
     mod = importlib.import_module(module)
-    fp = getattr(mod, "FAST", None) or getattr(mod, "_FAST")
+    fp = getattr(mod, "FAST", None) or mod._FAST
     scope = [m for m in (module, "sensors.shapes.fit_kernel", "sensors.shapes.fit_solver") if m in sys.modules]
     before = {m: dict(vars(sys.modules[m])) for m in scope}
     compiled, python = fastpath.run_both(fp.kernels, scope, mod._probe)

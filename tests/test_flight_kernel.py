@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
+from uavsim.flight.aero_kernel import airframe_wrench, pack_constants
 from uavsim.flight.aerodynamics import AeroModel
 from uavsim.flight.airframe import load_airframe
-from uavsim.flight.aero_kernel import airframe_wrench, pack_constants
 from uavsim.flight.propulsion import thrust_n
 
 

@@ -6,8 +6,17 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sensors.frames import (SensorPose, cartesian_to_spherical, compose, mount_rotation, quat_to_mat,
-                            sensor_to_body, spherical_to_cartesian, transform_points, world_to_sensor)
+from sensors.frames import (
+    SensorPose,
+    cartesian_to_spherical,
+    compose,
+    mount_rotation,
+    quat_to_mat,
+    sensor_to_body,
+    spherical_to_cartesian,
+    transform_points,
+    world_to_sensor,
+)
 
 angles = st.floats(-3.0, 3.0)
 

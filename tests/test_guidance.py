@@ -60,6 +60,7 @@ def test_point_mass_steady_turn_matches_coordinated_turn():
         pm.step(cmd, 0.005)
     # a full circle of radius V / omega returns to the start
     assert np.linalg.norm(pm.position_m - p0) < 1e-3 * v / omega + 0.05
+    assert math.remainder(pm.course_rad - chi0, 2 * math.pi) == pytest.approx(0.0, abs=5e-3)   # and its course
     radius = v / omega
     assert radius == pytest.approx(v * v / (G_MPS2 * math.tan(bank)))
 

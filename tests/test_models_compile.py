@@ -1,7 +1,6 @@
 """Every MJCF under models/ compiles and steps without MuJoCo warnings; the airframe attaches into a world."""
 
 import os
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -53,8 +52,8 @@ def test_airframe_model_conventions():
 def test_airframe_attaches_into_a_world_with_a_prefix():
     from dm_control import mjcf
 
-    from uavsim.flight.runner import Runner
     from uavsim.flight.flight_scenario import FlightScenario
+    from uavsim.flight.runner import Runner
 
     arena = mjcf.RootElement(model="world")
     arena.worldbody.add("geom", name="floor", type="plane", size=[0, 0, 1])

@@ -13,17 +13,32 @@ import pickle
 import numpy as np
 import pytest
 
-from planners import (AvoiderConfig, GlobalPath, ObstacleKind, ObstacleSet, ObstacleState, OwnState,
-                      PotentialFieldAvoider, SafetyZones, StraightToGoalAvoider, ZonePolicy, action_radius,
-                      collision_radius, obstacle_angle, repulsion_gain, safety_radius, swirl)
+from planners import (
+    AvoiderConfig,
+    GlobalPath,
+    ObstacleKind,
+    ObstacleSet,
+    ObstacleState,
+    OwnState,
+    PotentialFieldAvoider,
+    SafetyZones,
+    StraightToGoalAvoider,
+    ZonePolicy,
+    action_radius,
+    collision_radius,
+    obstacle_angle,
+    repulsion_gain,
+    safety_radius,
+    swirl,
+)
 from planners._checks import finite_vector
 from planners.avoider import EngagementState, _Engagement
 from planners.closest_approach import cpa_rows, cpa_unchecked
-from uavsim.flight.command import Command
 from planners.guidance import GuidanceConfig, command_from_xyz, wrap_pi
 from planners.potential_field import K_HAT, attraction, attraction_xyz, obstacle_angle_xyz, repulsion_term
 from planners.rules import Manoeuvre
 from planners.waypoints import WaypointTracker, closest_on_segment
+from uavsim.flight.command import Command
 
 TOL = 1e-12
 

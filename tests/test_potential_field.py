@@ -5,8 +5,19 @@ import math
 import numpy as np
 import pytest
 
-from planners import (AvoiderConfig, FieldConfig, GlobalPath, Manoeuvre, ObstacleSet, OwnState, PotentialFieldAvoider,
-                      attraction, obstacle_angle, repulsion_gain, swirl)
+from planners import (
+    AvoiderConfig,
+    FieldConfig,
+    GlobalPath,
+    Manoeuvre,
+    ObstacleSet,
+    OwnState,
+    PotentialFieldAvoider,
+    attraction,
+    obstacle_angle,
+    repulsion_gain,
+    swirl,
+)
 from planners.potential_field import K_HAT
 
 

@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sensors.shapes.reconstruction import (LidarReconstructor, min_area_rectangle, reconstruct_box,
-                                           symmetric_completion)
+from sensors.shapes.reconstruction import LidarReconstructor, min_area_rectangle, reconstruct_box, symmetric_completion
 from sensors.tracking.dimension_filter import dimension_gain
 
 

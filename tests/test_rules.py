@@ -5,7 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from planners import EncounterType, FlightPhase, Manoeuvre, choose_manoeuvre, classify_encounter, manoeuvre_for, static_side
+from planners import (
+    EncounterType,
+    FlightPhase,
+    Manoeuvre,
+    choose_manoeuvre,
+    classify_encounter,
+    manoeuvre_for,
+    static_side,
+)
 
 R, L, LEVEL_OFF, DESCEND = Manoeuvre.TURN_RIGHT, Manoeuvre.TURN_LEFT, Manoeuvre.LEVEL_OFF, Manoeuvre.DESCEND_STEEPER
 NORTH = (0.0, 10.0, 0.0)

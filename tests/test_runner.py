@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from uavsim.flight.command import Command
-from uavsim.flight.runner import GroundCollision, Runner, SimulationDiverged
 from uavsim.flight.flight_scenario import FlightScenario
+from uavsim.flight.runner import GroundCollision, Runner, SimulationDiverged
 from uavsim.flight.trajectory import COLUMNS, read_csv
 
 os.environ.setdefault("MUJOCO_GL", "disable")

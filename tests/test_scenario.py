@@ -167,7 +167,13 @@ def test_out_of_range_settings_are_refused_with_the_field_and_the_bound(setting,
 
 
 def test_too_many_obstacles_are_refused_before_each_is_validated():
-    from uavsim.encounter.scenario import MAX_OBSTACLES, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
+    from uavsim.encounter.scenario import (
+        MAX_OBSTACLES,
+        ScenarioError,
+        load_scenario,
+        scenario_from_dict,
+        scenario_to_dict,
+    )
 
     data = scenario_to_dict(load_scenario(Path(__file__).resolve().parents[1] / "uavsim/scenarios/head_on.toml"))
     data["obstacles"] = [dict(data["obstacles"][0])] * 100_000

@@ -12,8 +12,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from uavsim.encounter.scenario import Scenario, ScenarioError, dump_toml, load_scenario, scenario_from_dict, \
-    scenario_to_dict, set_path
+from uavsim.encounter.scenario import (
+    Scenario,
+    ScenarioError,
+    dump_toml,
+    load_scenario,
+    scenario_from_dict,
+    scenario_to_dict,
+    set_path,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = scenario_to_dict(load_scenario(ROOT / "uavsim" / "scenarios" / "standard.toml"))

@@ -131,7 +131,7 @@ class FakeRunner:
         return (np.array([0.0, 0.0, 50.0]) + self.v * t, np.array([1.0, 0.0, 0.0, 0.0]), self.v)
 
     def run(self, t_end):
-        for name, rate, cb in self.hooks:
+        for _name, rate, cb in self.hooks:
             for k in range(1, int(round(t_end * rate)) + 1):
                 cb(k / rate, self)
 

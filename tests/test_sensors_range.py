@@ -151,7 +151,7 @@ def test_radar_on_superellipsoid_meshes_within_the_chord_error():
     from scipy.optimize import minimize
     rng = np.random.default_rng(0)
     radar = sensor("usharp_patch")
-    for k in range(6):
+    for _ in range(6):
         a, b, c = rng.uniform(0.5, 3, 3)
         cen = np.array([rng.uniform(20, 60), rng.uniform(-10, 10), 50 + rng.uniform(-5, 5)])
         ob = Obstacle("se", Shape.SUPERELLIPSOID, (a, b, c), Static(tuple(cen)), yaw_rad=float(rng.uniform(0, 3)),
@@ -161,6 +161,6 @@ def test_radar_on_superellipsoid_meshes_within_the_chord_error():
         se = ob.superellipsoid(0.0)
         x0 = cen - (cen - O) / np.linalg.norm(cen - O) * min(a, b, c)
         sol = minimize(lambda x: np.sum((x - O) ** 2), x0, method="SLSQP", options={"ftol": 1e-14, "maxiter": 500},
-                       constraints=[{"type": "eq", "fun": lambda x: se.gamma(x[None])[0] - 1.0}])
+                       constraints=[{"type": "eq", "fun": lambda x, se=se: se.gamma(x[None])[0] - 1.0}])
         exact = math.sqrt(sol.fun)
         assert len(det) == 1 and -1e-6 <= det[0].value[0] - exact <= w.chord_error_m[0] + 1e-6

@@ -8,8 +8,8 @@ import pytest
 from test_world_support import make_world
 
 from sensors.devices.base import attach_group_to_runner, attach_to_runner
-from sensors.devices.mount import Mount
 from sensors.devices.lidar import Lidar, attach_lidar_to_runner
+from sensors.devices.mount import Mount
 from sensors.devices.presets import make_sensor, preset
 from sensors.frames import detection_point_world
 from uavsim.world.obstacles import Linear, Obstacle, Shape, Static

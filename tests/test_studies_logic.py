@@ -122,10 +122,9 @@ def test_study_config_validation(kw, field):
 
 
 def test_bank_ceiling_is_the_stall_limit_the_flight_core_accepts():
+    from experiments.turn_capability import bank_ceiling_deg
     from uavsim.flight.airframe import load_airframe
     from uavsim.flight.autopilot import flyable_airspeed_band
-
-    from experiments.turn_capability import bank_ceiling_deg
 
     af = load_airframe("aerosonde4")
     for v in (8.0, 10.0, 15.0):

@@ -6,7 +6,15 @@ import csv
 
 import pytest
 
-from experiments.report import Report, format_value, markdown_table, plot_convergence, plot_series, plot_trajectories, write_csv
+from experiments.report import (
+    Report,
+    format_value,
+    markdown_table,
+    plot_convergence,
+    plot_series,
+    plot_trajectories,
+    write_csv,
+)
 from experiments.results import Check
 
 

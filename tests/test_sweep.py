@@ -142,14 +142,15 @@ def test_uavsim_sweep_cli_grid_resume_and_bad_set(tmp_path, capsys):
 def test_progress_bar_reports_counts(tmp_path):
     import io
 
-    from uavsim.sweep import Progress
+    from uavsim.sweep import progress_bar
 
     buf = io.StringIO()
-    bar = Progress(4, 1, stream=buf)
+    bar = progress_bar(4, 1, stream=buf)
     for _ in range(3):
         bar.update()
+    bar.close()
     text = buf.getvalue()
-    assert "1/4 runs" in text and "4/4 runs" in text and "ETA" in text
+    assert "1/4" in text and "4/4" in text and "run/s" in text
 
 
 def test_a_file_that_is_not_a_results_file_is_refused_never_truncated(tmp_path):

@@ -12,9 +12,15 @@ import numpy as np
 import pytest
 
 from uavsim.viewer import overlays
-from uavsim.viewer.record import (Recorder, Recording, attitude_to_quat_wxyz, load_recording,
-                                  recording_from_trajectory_csv)
-from uavsim.viewer.replay import CameraMode, Frustum, ReplayOptions, Zone, scene_html
+from uavsim.viewer.drawing import CameraMode, Frustum, Zone
+from uavsim.viewer.record import (
+    Recorder,
+    Recording,
+    attitude_to_quat_wxyz,
+    load_recording,
+    recording_from_trajectory_csv,
+)
+from uavsim.viewer.replay import ReplayOptions, scene_html
 from uavsim.viewer.scene import model_scene, pose_matrix, quat_wxyz_to_matrix
 
 SCENE_XML = """

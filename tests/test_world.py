@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from test_world_support import make_world, standin_airframe
 
-from uavsim.world.obstacles import Linear, Obstacle, Shape, Static, Waypoints
 from uavsim.paths import models_dir
 from uavsim.world.assembly import build_world, load_obstacles, write_world
+from uavsim.world.obstacles import Linear, Obstacle, Shape, Static, Waypoints
 
 OBS = [Obstacle("tower", Shape.BOX, (2, 2, 20), Static((40, 0, 20))),
        Obstacle("plane", Shape.ELLIPSOID, (2, 1, 0.5), Linear((100, 10, 60), (-15, 0, 1)), cooperative=True),

@@ -65,8 +65,8 @@ def _demo(parser: argparse.ArgumentParser):
         import numpy as np
 
         from uavsim.flight.command import Command
-        from uavsim.flight.runner import Runner
         from uavsim.flight.flight_scenario import FlightScenario
+        from uavsim.flight.runner import Runner
 
         sc = FlightScenario(
             initial_position_m=(0.0, 0.0, 100.0), initial_airspeed_mps=12.0, initial_course_deg=0.0,

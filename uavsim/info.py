@@ -24,8 +24,8 @@ def _radar_probe() -> None:
 
     from sensors.devices.presets import make_sensor, preset
     from sensors.frames import SensorPose
-    from uavsim.world.obstacles import Obstacle, Shape, Static
     from uavsim.world.assembly import build_world
+    from uavsim.world.obstacles import Obstacle, Shape, Static
 
     world = build_world([Obstacle("probe_box", Shape.BOX, (2.0, 2.0, 2.0), Static((40.0, 1.0, 50.0)))],
                         initial_position_m=(0.0, 0.0, 50.0))

@@ -39,8 +39,9 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from uavsim.provenance import jsonable, provenance, versions_differ
 from uavsim.encounter.scenario import ScenarioError, canonical_json, config_hash, seed_sequence_for, set_path
+from uavsim.provenance import jsonable, provenance, versions_differ
+
 
 class BackendUnavailable(RuntimeError):
     """The requested sweep backend cannot be used here (e.g. Ray not installed)."""
@@ -201,41 +202,12 @@ class _Appender:
         self._fh.close()
 
 
-class Progress:
-    """A one-line progress bar on stderr (done/total, rate, ETA)."""
+def progress_bar(total: int, done: int = 0, stream: Any = None, enabled: bool = True) -> Any:
+    """A tqdm bar of runs on stderr (done/total, rate, ETA), starting at ``done`` (a resumed sweep)."""
+    from tqdm import tqdm
 
-    def __init__(self, total: int, done: int = 0, stream: Any = None, enabled: bool = True) -> None:
-        self.total, self.done, self.start_done = total, done, done
-        self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled
-        self.t0 = time.perf_counter()
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._last_pct = -1
-        self.draw()
-
-    def update(self, n: int = 1) -> None:
-        self.done += n
-        self.draw()
-
-    def draw(self) -> None:
-        if not self.enabled:
-            return
-        frac = self.done / self.total if self.total else 1.0
-        pct = int(frac * 100)
-        if not self.tty and pct // 10 == self._last_pct // 10 and self.done != self.total:
-            return
-        self._last_pct = pct
-        el = time.perf_counter() - self.t0
-        ran = self.done - self.start_done
-        rate = ran / el if el > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else math.inf
-        bar = "#" * int(frac * 30) + "." * (30 - int(frac * 30))
-        eta_s = f"{eta:6.0f} s" if math.isfinite(eta) else "     ? s"
-        msg = f"[{bar}] {self.done}/{self.total} runs  {rate:6.2f} run/s  ETA {eta_s}"
-        self.stream.write(("\r" + msg) if self.tty else (msg + "\n"))
-        if self.tty and self.done == self.total:
-            self.stream.write("\n")
-        self.stream.flush()
+    return tqdm(total=total, initial=done, unit="run", desc="sweep", file=stream if stream is not None else sys.stderr,
+                disable=not enabled, dynamic_ncols=True, smoothing=0.1)
 
 
 # --------------------------------------------------------------------------
@@ -329,7 +301,7 @@ def run_sweep(
     warn_if_versions_changed(done, out)
     todo = [r for r in runs if r.key not in done]
     labels = {r.key: r.label for r in runs}
-    bar = Progress(len(runs), len(runs) - len(todo), enabled=progress)
+    bar = progress_bar(len(runs), len(runs) - len(todo), enabled=progress)
 
     def record(key: str, result: dict[str, Any], wall: float, prov: dict[str, Any]) -> None:
         app.write({"key": key, "label": labels[key], "result": result, "wall_s": wall, "provenance": prov})
@@ -351,6 +323,7 @@ def run_sweep(
         else:
             _run_ray(todo, run_fn, address, workers, record)
     finally:
+        bar.close()
         app.close()
     return SweepSummary(total=len(runs), already_done=len(runs) - len(todo), executed=len(todo), path=str(out))
 
@@ -400,6 +373,6 @@ def demo_run(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str,
 
 __all__ = [
     "RunSpec", "grid_runs", "parse_set_option", "read_results", "run_sweep", "execute_run",
-    "run_seed_sequence", "ordered_results", "results_fingerprint", "SweepSummary", "Progress",
+    "run_seed_sequence", "ordered_results", "results_fingerprint", "SweepSummary", "progress_bar",
     "demo_run", "ScenarioError", "canonical_json", "BackendUnavailable", "ResultsFileError", "ResultsFileLocked",
 ]

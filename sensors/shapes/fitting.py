@@ -106,8 +106,8 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 from sensors.shapes.fit_kernel import jacobian_exact, residuals_one
 from sensors.shapes.fit_solver import solve_trf
 from sensors.shapes.reconstruction import reconstruct_box
-from uavsim.world.superellipsoid import Superellipsoid, superellipsoid_volume
 from uavsim import fastpath
+from uavsim.world.superellipsoid import Superellipsoid, superellipsoid_volume
 
 __all__ = ["FitConfig", "FitResult", "fit_superellipsoid", "OnlineShapeFitter", "signed_distance_local",
            "beam_distance_local", "warm_up"]

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from uavsim.world.superellipsoid import Superellipsoid
 from sensors.tracking.dimension_filter import DimensionFilter, dimension_gain
+from uavsim.world.superellipsoid import Superellipsoid
 
 __all__ = ["BOX_EXPONENT", "BoxEstimate", "min_area_rectangle", "symmetric_completion",
            "reconstruct_box", "LidarReconstructor"]

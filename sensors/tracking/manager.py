@@ -38,13 +38,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from sensors.detection import Detection, Frame
-from sensors.tracking.association import chi2_threshold, chi2_thresholds, gnn_associate, mahalanobis_costs
 from sensors.tracking import kalman
+from sensors.tracking.association import chi2_threshold, chi2_thresholds, gnn_associate, mahalanobis_costs
 from sensors.tracking.converted import (
-    Conversion, ConvertedMeasurementFilter, batch_update, world_conversion, world_mucm, world_mucm_sigmas,
+    Conversion,
+    ConvertedMeasurementFilter,
+    batch_update,
+    world_conversion,
+    world_mucm,
+    world_mucm_sigmas,
 )
-from sensors.tracking.kernels import c64, gate_d2
 from sensors.tracking.kalman import CVKalmanFilter
+from sensors.tracking.kernels import c64, gate_d2
 from sensors.tracking.track import Track, TrackFilter
 from sensors.tracking.validation import check_finite, check_positive, check_spd
 

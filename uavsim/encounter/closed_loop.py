@@ -79,16 +79,23 @@ from sensors.tracking.converted import Conversion, ConvertedMeasurementFilter  #
 from sensors.tracking.ekf import SphericalEKF  # noqa: E402
 from sensors.tracking.kalman import CVKalmanFilter  # noqa: E402
 from sensors.tracking.manager import TrackManager  # noqa: E402
-from uavsim.flight.airframe import airframe_xml_path  # noqa: E402
+from uavsim.encounter.laser_kernel import CULL_EPS_M, laser_tick_geometry  # noqa: E402
 from uavsim.encounter.metrics import ObstacleTruth, RunMetrics, compute_metrics  # noqa: E402
-from uavsim.world.obstacles import Obstacle, Shape  # noqa: E402
+from uavsim.encounter.scenario import (  # noqa: E402
+    Scenario,
+    ScenarioError,
+    config_hash,
+    initial_course_rad,
+    scenario_from_dict,
+    scenario_to_dict,
+    seed_sequence,
+)
+from uavsim.flight.airframe import airframe_xml_path  # noqa: E402
+from uavsim.flight.flight_scenario import FlightScenario  # noqa: E402
 from uavsim.flight.runner import Runner, SimulationError  # noqa: E402
 from uavsim.provenance import jsonable, provenance  # noqa: E402
-from uavsim.encounter.scenario import (Scenario, ScenarioError, config_hash, initial_course_rad, scenario_from_dict,  # noqa: E402
-                             scenario_to_dict, seed_sequence)
-from uavsim.flight.flight_scenario import FlightScenario  # noqa: E402
-from uavsim.encounter.laser_kernel import CULL_EPS_M, laser_tick_geometry  # noqa: E402
 from uavsim.world.assembly import World, build_world  # noqa: E402
+from uavsim.world.obstacles import Obstacle, Shape  # noqa: E402
 
 _POINT_WINDOW_S = 3.0
 

@@ -38,7 +38,6 @@ import numpy as np
 from uavsim.encounter.metrics import separation, surface_distance
 from uavsim.encounter.scenario import Scenario, ShapeConfig, ZonesConfig, scenario_from_dict
 
-
 # --------------------------------------------------------------------------
 # The nominal (no-avoidance) path
 # --------------------------------------------------------------------------

@@ -324,7 +324,7 @@ def compute_metrics(
     returned, _, ttr = return_to_path(t, dev, path_tolerance_m)
     ranges: list[float] = []
     if detection_times_s is not None:
-        for o, s, td in zip(obstacles, seps, detection_times_s):
+        for o, td in zip(obstacles, detection_times_s):
             if td is None or not math.isfinite(td):
                 ranges.append(math.nan)
             else:

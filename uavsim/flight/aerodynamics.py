@@ -30,25 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uavsim.flight.airframe import Airframe
-
-_EXP_MAX = 700.0
-
-
-def stall_blend(alpha: float, M: float, alpha0: float) -> float:
-    """sigma(alpha) of B&M eq. 4.10: 0 well below stall, 1 well above."""
-    e1 = math.exp(min(-M * (alpha - alpha0), _EXP_MAX))
-    e2 = math.exp(min(M * (alpha + alpha0), _EXP_MAX))
-    return (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
-
-
-def lift_coefficient_static(airframe: Airframe, alpha: float) -> float:
-    """Static blended lift coefficient CL(alpha) (no rate or surface terms)."""
-    k = airframe.coefficients
-    s = stall_blend(alpha, airframe.stall_M, airframe.alpha0_rad)
-    sa = math.sin(alpha)
-    flat = 2.0 * math.copysign(1.0, alpha) * sa * sa * math.cos(alpha)
-    return (1.0 - s) * (k["C_L_0"] + k["C_L_alpha"] * alpha) + s * flat
+from uavsim.flight.airframe import _EXP_MAX, Airframe, lift_coefficient_static, stall_blend  # noqa: F401 (re-exported)
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,25 @@ _SIGNS: dict[str, str] = {
 
 _LIFT_MAX: dict[tuple, tuple[float, float]] = {}  # lift-curve maxima by (M, alpha0, CL0, CLa): ~5 ms each
 
+_EXP_MAX = 700.0   # exp() argument cap in the stall blend (no overflow far from stall)
+
+
+def stall_blend(alpha: float, M: float, alpha0: float) -> float:
+    """sigma(alpha) of B&M eq. 4.10: 0 well below stall, 1 well above."""
+    e1 = math.exp(min(-M * (alpha - alpha0), _EXP_MAX))
+    e2 = math.exp(min(M * (alpha + alpha0), _EXP_MAX))
+    return (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
+
+
+def lift_coefficient_static(airframe: "Airframe", alpha: float) -> float:
+    """Static blended lift coefficient CL(alpha) (no rate or surface terms)."""
+    k = airframe.coefficients
+    s = stall_blend(alpha, airframe.stall_M, airframe.alpha0_rad)
+    sa = math.sin(alpha)
+    flat = 2.0 * math.copysign(1.0, alpha) * sa * sa * math.cos(alpha)
+    return (1.0 - s) * (k["C_L_0"] + k["C_L_alpha"] * alpha) + s * flat
+
+
 @dataclass(frozen=True)
 class Airframe:
     """Inert airframe description (SI units; FRD body axes for inertia/coefficients).
@@ -157,8 +176,6 @@ class Airframe:
     def lift_curve_max(self) -> tuple[float, float]:
         """Maximum of the blended static lift curve CL(alpha): (CL_max, alpha at CL_max [rad])."""
         if "lift_max" not in self._cache:
-            from uavsim.flight.aerodynamics import lift_coefficient_static
-
             k = self.coefficients
             key = (self.stall_M, self.alpha0_rad, k["C_L_0"], k["C_L_alpha"])  # all the curve depends on
             best = _LIFT_MAX.get(key)

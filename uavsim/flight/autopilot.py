@@ -47,10 +47,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uavsim.flight.command import Command
 from uavsim.flight.aerodynamics import effective_longitudinal, trim_point
 from uavsim.flight.airframe import GRAVITY_MPS2, Airframe
 from uavsim.flight.attitude import wrap_pi
+from uavsim.flight.command import Command
 from uavsim.flight.propulsion import max_thrust_n, throttle_for_thrust
 
 

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 from uavsim.flight.command import Command
 
-
 MAX_LOG_ROWS = 1e6   # the trajectory log is held in memory: 28 float64 columns, 224 MB at this size
 
 

@@ -31,14 +31,13 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from uavsim.flight.command import Command
-from uavsim.flight.aerodynamics import AeroModel
-from uavsim.flight.airframe import Airframe, load_airframe, scene_xml_path
-from uavsim.flight.contact_gate import ContactGate, contact_possible
 from uavsim.flight.aero_kernel import airframe_wrench, pack_constants
+from uavsim.flight.aerodynamics import AeroModel, trim_point
+from uavsim.flight.airframe import Airframe, load_airframe, scene_xml_path
 from uavsim.flight.attitude import aviation_from_rotmat, euler_rates, quat_from_aviation, quat_to_rotmat
 from uavsim.flight.autopilot import AircraftState, Autopilot, AutopilotConfig
-from uavsim.flight.aerodynamics import trim_point
+from uavsim.flight.command import Command
+from uavsim.flight.contact_gate import ContactGate, contact_possible
 from uavsim.flight.flight_scenario import FlightScenario
 from uavsim.flight.trajectory import TrajectoryLog
 

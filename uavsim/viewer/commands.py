@@ -25,7 +25,8 @@ from pathlib import Path
 
 
 def _replay_options(args, recording):
-    from .replay import CameraMode, ReplayOptions
+    from .drawing import CameraMode
+    from .replay import ReplayOptions
 
     return ReplayOptions(camera=CameraMode(args.camera), play=not args.paused,
                          start_time_s=args.start_s)
@@ -48,10 +49,8 @@ def view_recording(args) -> int:
     """Replay a recording: export it, or serve it, or both."""
     import mujoco
 
-    from .record import load_recording
+    from .record import RecordingError, load_recording
     from .replay import export_html, replay_live
-
-    from .record import RecordingError
 
     try:
         rec = load_recording(args.target)
@@ -78,10 +77,9 @@ def view_recording(args) -> int:
     if args.no_serve:
         print("uavsim view: nothing to do (--no-serve without --export)", file=sys.stderr)
         return 2
-    from .server import connect, start_server
-
-    from .live import legend_for
+    from .drawing import legend_for
     from .scene import model_scene
+    from .server import connect, start_server
 
     server = start_server(overlay_html=legend_for(model, model_scene(model), "uavsim replay"))
     try:
@@ -106,7 +104,7 @@ def _overlays_meta(zones, frusta) -> dict:
 
 def _overlays_from_meta(meta: dict):
     """Zones and frusta stored in a recording's metadata (ValueError naming the entry if malformed)."""
-    from .replay import Frustum, Zone
+    from .drawing import Frustum, Zone
 
     zones, frusta = [], []
     for key, cls, out in (("zones", Zone, zones), ("frusta", Frustum, frusta)):
@@ -162,7 +160,7 @@ def view_demo(args) -> int:
     if not args.no_serve:
         world, _ = demo_world()
         from .demo import SAFETY_MARGIN_M
-        from .replay import Zone
+        from .drawing import Zone
 
         zones = [Zone(o.name, o.bounding_radius_m + SAFETY_MARGIN_M) for o in world.obstacles if o.moving]
         viewer = LiveViewer(world.model, LiveOptions(rate_hz=args.rate_hz, realtime=not args.fast), zones=zones)

@@ -28,14 +28,14 @@ import time
 
 import numpy as np
 
-from .replay import Frustum, Zone
+from .drawing import Frustum, Zone
 
 
 def _airframe_body_name(world) -> str:
-    from .live import _default_aircraft_body
+    from .drawing import default_aircraft_body
     from .scene import model_scene
 
-    b = _default_aircraft_body(world.model, model_scene(world.model))
+    b = default_aircraft_body(world.model, model_scene(world.model))
     return world.model.body(b).name
 
 

@@ -26,9 +26,8 @@ import time
 import numpy as np
 
 from . import overlays
-from .replay import CameraMode, Frustum, Zone, _body_ids, draw_frusta, draw_zones
+from .drawing import CameraMode, Frustum, Zone, body_ids, default_aircraft_body, draw_frusta, draw_zones, legend_for
 from .scene import draw_model, model_scene, set_body_poses
-
 
 _TRAIL_CHUNK = 300
 
@@ -73,35 +72,8 @@ class LiveOptions:
             raise ValueError(f"LiveOptions.trail_every = {self.trail_every}: must be an integer >= 1")
 
 
-def _default_aircraft_body(model, scene) -> int | None:
-    """The moving body with a free joint that carries the most geoms (the airframe)."""
-    import mujoco
-
-    best, best_n = None, 0
-    for b in scene.moving_body_ids:
-        root = b
-        while int(model.body_parentid[root]) != 0:
-            root = int(model.body_parentid[root])
-        jnt = int(model.body_jntadr[root])
-        if jnt < 0 or int(model.jnt_type[jnt]) != mujoco.mjtJoint.mjJNT_FREE:
-            continue
-        n = sum(1 for g in scene.geoms if g.body_id == b)
-        if n > best_n:
-            best, best_n = b, n
-    return best
 
 
-def legend_for(model, scene, caption: str = "") -> str:
-    """The legend box: overlay colours plus each moving body's colour (its first visible geom)."""
-    import mujoco
-
-    bodies = {}
-    for gv in scene.geoms:
-        if gv.body_id in scene.moving_body_ids and gv.body_id not in bodies:
-            bodies[gv.body_id] = tuple(float(c) for c in gv.rgba)
-    extra = {(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"): c for b, c in bodies.items()}
-    head = f"<div><b>{caption}</b></div>" if caption else ""
-    return head + overlays.legend_html(extra)
 
 
 class LiveViewer:
@@ -129,9 +101,9 @@ class LiveViewer:
             vis = connect(self.server)
         self.vis = vis
         if options.aircraft_body is not None:
-            self._aircraft = _body_ids(model, [options.aircraft_body])[0]
+            self._aircraft = body_ids(model, [options.aircraft_body])[0]
         else:
-            self._aircraft = _default_aircraft_body(model, self.scene)
+            self._aircraft = default_aircraft_body(model, self.scene)
         vis.delete()
         overlays.hide_default_grid(vis)
         draw_model(vis, self.scene)

@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import re
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -343,9 +343,9 @@ class Recorder:
                     raise ValueError(f"Recorder.body_names: no body {n!r} in the model")
                 ids.append(b)
         self._ids = ids
-        from .live import _default_aircraft_body
+        from .drawing import default_aircraft_body
 
-        air = _default_aircraft_body(model, model_scene(model))
+        air = default_aircraft_body(model, model_scene(model))
         self._aircraft_col = ids.index(air) if air in ids else None
         self.body_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
                                 for b in ids)

@@ -29,87 +29,15 @@ self-contained HTML file (see :mod:`uavsim.viewer.static`).
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
 from pathlib import Path
 
 import numpy as np
 
 from . import overlays
+from .drawing import CameraMode, Frustum, Zone, body_ids, default_aircraft_body, draw_frusta, draw_zones, legend_for  # noqa: F401
 from .record import Recording
 from .scene import ModelScene, draw_model, model_scene
-
-
-class CameraMode(enum.Enum):
-    """How the camera is placed: following the aircraft, or framing the whole run."""
-
-    FOLLOW = "follow"
-    OVERVIEW = "overview"
-
-
-@dataclasses.dataclass(frozen=True)
-class Frustum:
-    """A sensor's field of view drawn on a body (e.g. the airframe).
-
-    Attributes:
-        name: label and meshcat node name.
-        body: MuJoCo body the sensor is mounted on.
-        fov_h_deg, fov_v_deg: full horizontal / vertical field of view [deg].
-        range_m: drawn range [m].
-        mount: 4x4 pose of the sensor frame (x boresight) in the body frame.
-    """
-
-    name: str
-    body: str
-    fov_h_deg: float
-    fov_v_deg: float
-    range_m: float
-    mount: tuple = tuple(map(tuple, np.eye(4)))
-
-
-@dataclasses.dataclass(frozen=True)
-class Zone:
-    """A zone sphere of ``radius_m`` [m]; ``kind`` 'safety' or 'collision'.
-
-    It is centred on MuJoCo body ``body`` (and moves with it), or, when
-    ``body`` is "", fixed at ``center_m`` (static obstacles, which are geoms
-    of the world body).
-    """
-
-    body: str
-    radius_m: float
-    kind: str = "safety"
-    center_m: tuple[float, float, float] | None = None
-    name: str = ""
-
-
-def draw_zones(vis, model, scene: ModelScene, zones) -> None:
-    """Draw :class:`Zone` spheres: children of their body node, or fixed under ``zones/``."""
-    for i, z in enumerate(zones):
-        if z.body:
-            b = _body_ids(model, [z.body])[0]
-            if b not in scene.body_paths:
-                raise ValueError(f"Zone.body = {z.body!r}: body has no visible geom to attach to")
-            node = vis[scene.body_paths[b]][f"zone_{z.kind}"]
-            overlays.draw_zone(node, z.radius_m, z.kind)
-        else:
-            if z.center_m is None:
-                raise ValueError("Zone.center_m = None: a zone without a body needs a centre [m]")
-            node = vis["zones"][f"{z.kind}_{z.name or i}"]
-            overlays.draw_zone(node, z.radius_m, z.kind)
-            t = np.eye(4)
-            t[:3, 3] = z.center_m
-            node.set_transform(t)
-
-
-def draw_frusta(vis, model, scene: ModelScene, frusta) -> None:
-    """Draw :class:`Frustum` wireframes as children of their body nodes."""
-    for f in frusta:
-        b = _body_ids(model, [f.body])[0]
-        if b not in scene.body_paths:
-            raise ValueError(f"Frustum.body = {f.body!r}: body has no visible geom to attach to")
-        overlays.draw_frustum(vis[scene.body_paths[b]]["sensor_" + f.name], f.fov_h_deg,
-                              f.fov_v_deg, f.range_m, np.asarray(f.mount, dtype=float))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -222,16 +150,6 @@ def _ellipsoid_keys(cov_m2: np.ndarray, n_sigma: float) -> tuple[np.ndarray, np.
     return q, np.maximum(n_sigma * np.sqrt(np.clip(lam, 0.0, None)), 1e-3)
 
 
-def _body_ids(model, names) -> list[int]:
-    import mujoco
-
-    ids = []
-    for n in names:
-        b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)
-        if b < 0:
-            raise ValueError(f"replay: recording body {n!r} is not in the model")
-        ids.append(b)
-    return ids
 
 
 def _fill_track_series(rec: Recording, tid: int):
@@ -268,7 +186,7 @@ def build_scene(vis, model, rec: Recording, options: ReplayOptions = ReplayOptio
     mujoco.mj_forward(model, data)
     # Bodies start at their recorded pose (or the model's initial one).
     pos, quat = np.array(data.xpos), np.array(data.xquat)
-    rec_ids = _body_ids(model, rec.body_names)
+    rec_ids = body_ids(model, rec.body_names)
     k0 = int(np.searchsorted(rec.t_s - rec.t_s[0], options.start_time_s, side="right")) - 1
     k0 = min(max(k0, 0), len(rec.t_s) - 1)
     pos[rec_ids], quat[rec_ids] = rec.body_pos_m[k0], rec.body_quat_wxyz[k0]
@@ -354,9 +272,7 @@ def build_scene(vis, model, rec: Recording, options: ReplayOptions = ReplayOptio
     if options.aircraft_body is not None:
         ia = rec.body_index(options.aircraft_body)
     else:
-        from .live import _default_aircraft_body
-
-        b = _default_aircraft_body(model, scene)
+        b = default_aircraft_body(model, scene)
         ia = rec_ids.index(b) if b in rec_ids else None
     if ia is not None:
         overlays.polyline(vis["paths"]["flown"], rec.body_pos_m[:, ia], overlays.LEGEND["flown"][1])
@@ -426,8 +342,6 @@ def scene_html(model, rec: Recording, options: ReplayOptions = ReplayOptions(),
     caption = (f"<div><b>{_html.escape(name)}</b> &middot; {rec.duration_s:.1f} s &middot; "
                "Open Controls &rarr; Animations to scrub</div>")
     after = "" if options.play else _seek_js(options.start_time_s)
-    from .live import legend_for
-
     overlay = caption + legend_for(model, scene) if legend else ""
     return window.html(title=name, overlay_html=overlay, script_after=after)
 

@@ -44,8 +44,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from dm_control import mjcf  # noqa: E402
 
-from uavsim.world.raycast import RayCaster, group_mask  # noqa: E402
 from uavsim.world.obstacles import Linear, MotionTable, Obstacle, Shape, Static  # noqa: E402
+from uavsim.world.raycast import RayCaster, group_mask  # noqa: E402
 
 __all__ = ["World", "world_mjcf", "build_world", "load_obstacles", "write_world", "TRUTH_TEXT_NAME"]
 

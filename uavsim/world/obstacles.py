@@ -311,11 +311,16 @@ class MotionTable:
         for i, o in enumerate(self.obstacles):
             m = o.motion
             if isinstance(m, Static):
-                lin.append(i); p0.append(m.position_m); v.append((0.0, 0.0, 0.0)); t0.append(0.0)
+                start, vel, t_start = m.position_m, (0.0, 0.0, 0.0), 0.0
             elif isinstance(m, Linear):
-                lin.append(i); p0.append(m.start_m); v.append(m.velocity_mps); t0.append(m.t0_s)
+                start, vel, t_start = m.start_m, m.velocity_mps, m.t0_s
             else:
                 wp.append(i)
+                continue
+            lin.append(i)
+            p0.append(start)
+            v.append(vel)
+            t0.append(t_start)
         self._lin_idx = np.asarray(lin, dtype=int)
         self._lin_p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
         self._lin_v = np.asarray(v, dtype=float).reshape(-1, 3)
