@@ -68,7 +68,7 @@ def test_superellipsoid_p1_is_the_sphere_and_large_p_approaches_the_box():
     p = np.array([[5.0, 3.0, 1.0]])
     assert surface_distance(sph, np.zeros(3), p)[0] == pytest.approx(np.linalg.norm(p) - 2, abs=1e-9)
     box = ShapeConfig(kind="box", a_m=2, b_m=2, c_m=2)
-    near_box = ShapeConfig(kind="superellipsoid", a_m=2, b_m=2, c_m=2, p=200.0)
+    near_box = ShapeConfig(kind="superellipsoid", a_m=2, b_m=2, c_m=2, p=20.0)   # the schema bound: beyond ~20 use kind = "box"
     q = np.array([[5.0, 0.5, 0.2]])  # faces the x face: both give 3
     assert surface_distance(near_box, np.zeros(3), q)[0] == pytest.approx(surface_distance(box, np.zeros(3), q)[0], abs=1e-6)
 

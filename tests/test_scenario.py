@@ -1,6 +1,5 @@
 """uavsim.encounter.scenario: schema, errors that name the key, round trip, field paths."""
 
-import dataclasses
 from pathlib import Path
 
 import pytest
@@ -38,12 +37,18 @@ def build(d):
     return scenario_from_dict(d, check_airframe=False)
 
 
-def test_valid_scenario_builds_frozen_dataclasses():
+def test_valid_scenario_builds_frozen_configs_validated_whenever_built():
+    from pydantic import ValidationError
+
+    from uavsim.encounter.scenario import AircraftConfig
+
     s = build(base())
     assert isinstance(s, Scenario)
     assert s.obstacles[1].shape.kind == "box" and s.obstacles[0].velocity_mps == (0.0, -10.0, 0.0)
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(ValidationError, match="frozen"):
         s.seed = 4  # type: ignore[misc]
+    with pytest.raises(ValidationError, match="bank_max_deg"):   # built in Python: checked too
+        AircraftConfig(bank_max_deg=500.0)
 
 
 @pytest.mark.parametrize(
@@ -179,3 +184,25 @@ def test_too_many_obstacles_are_refused_before_each_is_validated():
     data["obstacles"] = [dict(data["obstacles"][0])] * 100_000
     with pytest.raises(ScenarioError, match=rf"obstacles: 100000 items: at most {MAX_OBSTACLES} allowed"):
         scenario_from_dict(data)   # the count is checked before any item (the message says so)
+
+
+def test_uavsim_schema_prints_the_json_schema_of_the_format(capsys, tmp_path):
+    import json
+    import tomllib
+
+    from uavsim.cli import main
+    from uavsim.paths import scenarios_dir
+
+    assert main(["schema"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["$schema"].endswith("2020-12/schema") and doc["additionalProperties"] is False
+    assert set(doc["required"]) == {"name", "seed", "duration_s", "waypoints"}
+    aircraft = doc["$defs"]["AircraftConfig"]["properties"]
+    assert aircraft["bank_max_deg"]["maximum"] == 79.0 and aircraft["bank_max_deg"]["exclusiveMinimum"] == 0.0
+    assert doc["$defs"]["ShapeConfig"]["properties"]["kind"]["enum"] == ["sphere", "ellipsoid", "superellipsoid",
+                                                                         "box", "cylinder"]
+    for p in scenarios_dir().glob("*.toml"):   # every shipped file uses only keys the schema declares
+        data = tomllib.loads(p.read_text())
+        assert set(data) <= set(doc["properties"]), p.name
+    assert main(["schema", "--out", str(tmp_path / "s.json")]) == 0
+    assert json.loads((tmp_path / "s.json").read_text()) == doc

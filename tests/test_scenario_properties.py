@@ -5,12 +5,14 @@ exception (a traceback for the user)."""
 
 import dataclasses
 import math
+import types
 import typing
 from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from pydantic import BaseModel
 
 from uavsim.encounter.scenario import (
     Scenario,
@@ -35,32 +37,55 @@ class Leaf:
     length: int | None = None
 
 
+def _bounds(field) -> dict:
+    meta = {}
+    for m in field.metadata:
+        for key, name in (("ge", "lo"), ("gt", "lo"), ("le", "hi"), ("min_length", "min_items"),
+                          ("max_length", "max_items")):
+            if getattr(m, key, None) is not None:
+                meta[name] = getattr(m, key)
+                if key == "gt":
+                    meta["lo_open"] = True
+    return meta
+
+
+def _kind(tp) -> tuple[str, dict]:
+    """(leaf kind, extra) of a field annotation; "model" for a nested table."""
+    if typing.get_origin(tp) is typing.Annotated:
+        tp = typing.get_args(tp)[0]
+    args = [a for a in typing.get_args(tp) if a is not type(None)]
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        return _kind(args[0])
+    if typing.get_origin(tp) is typing.Literal:
+        return "str", {"choices": typing.get_args(tp)}
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return "model", {}
+    if typing.get_origin(tp) is tuple:
+        inner = typing.get_args(tp)
+        if len(inner) == 2 and inner[1] is Ellipsis:
+            k, _ = _kind(inner[0])
+            return ("models" if k == "model" else "vectors"), {"length": 3, "item": inner[0]}
+        return "vector", {"length": len(inner)}
+    return {float: "float", int: "int", bool: "bool", str: "str"}[tp], {}
+
+
 def _leaves(cls: type, data: dict, prefix: str = "") -> list[Leaf]:
     out: list[Leaf] = []
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        if f.name not in data:
+    for name, field in cls.model_fields.items():
+        if name not in data:
             continue
-        path = f"{prefix}.{f.name}" if prefix else f.name
-        tp, meta = hints[f.name], dict(f.metadata)
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if typing.get_origin(tp) is typing.Union or (type(None) in typing.get_args(tp)):
-            tp = args[0]
-        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-        origin = typing.get_origin(tp)
-        if dataclasses.is_dataclass(tp):
-            out += _leaves(tp, data[f.name], path)
-        elif origin is tuple and len(typing.get_args(tp)) == 2 and typing.get_args(tp)[1] is Ellipsis:
-            item = typing.get_args(tp)[0]
-            if dataclasses.is_dataclass(item):
-                for i, d in enumerate(data[f.name]):
-                    out += _leaves(item, d, f"{path}[{i}]")
-            else:
-                out.append(Leaf(path, "vectors", meta, required, meta.get("length")))
-        elif origin is tuple:
-            out.append(Leaf(path, "vector", meta, required, len(typing.get_args(tp))))
+        path = f"{prefix}.{name}" if prefix else name
+        kind, extra = _kind(field.annotation)
+        meta = {**_bounds(field), **({"choices": extra["choices"]} if "choices" in extra else {})}
+        required = field.is_required()
+        if kind == "model":
+            out += _leaves(typing.get_args(field.annotation)[0] if typing.get_args(field.annotation)
+                           else field.annotation, data[name], path)
+        elif kind == "models":
+            for i, d in enumerate(data[name]):
+                out += _leaves(extra["item"], d, f"{path}[{i}]")
         else:
-            out.append(Leaf(path, {float: "float", int: "int", bool: "bool", str: "str"}[tp], meta, required))
+            out.append(Leaf(path, kind, meta, required, extra.get("length")))
     return out
 
 

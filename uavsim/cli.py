@@ -107,6 +107,24 @@ def _info(parser: argparse.ArgumentParser):
     return run
 
 
+@subcommand("schema", "print the JSON Schema of the scenario format (for editors that complete and check TOML files)")
+def _schema(parser: argparse.ArgumentParser):
+    parser.add_argument("--out", default=None, help="write it to this file instead of printing it")
+
+    def run(args: argparse.Namespace) -> int:
+        from uavsim.encounter.schema import scenario_json_schema
+
+        text = json.dumps(scenario_json_schema(), indent=2) + "\n"
+        if args.out:
+            writable_file(args.out, "--out").write_text(text)
+            print(f"wrote {args.out}")
+        else:
+            print(text, end="")
+        return 0
+
+    return run
+
+
 def writable_dir(path: str, option: str) -> Path:
     """``path`` as an output folder, created if needed and checked writable now (before any flying)."""
     p = Path(path)

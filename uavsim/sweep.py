@@ -26,7 +26,6 @@ import concurrent.futures as cf
 import importlib
 import itertools
 import json
-import math
 import multiprocessing
 import os
 import sys

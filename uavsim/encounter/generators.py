@@ -97,10 +97,10 @@ def straight_line_separations(data: dict[str, Any], dt_s: float = 0.01) -> list[
     pos = nominal_positions(data, t)
     zones = _zones(data)
     out = []
-    from uavsim.encounter.scenario import ObstacleConfig, _build
+    from uavsim.encounter.scenario import ObstacleConfig, config_from_dict
 
     for i, ob in enumerate(data.get("obstacles", [])):
-        c = _build(ObstacleConfig, ob, f"obstacles[{i}]").centers_at(t)
+        c = config_from_dict(ObstacleConfig, ob, f"obstacles[{i}]").centers_at(t)
         out.append(float(np.min(separation(_shape(ob.get("shape", {})), c, pos, need_below_m=zones.safety_margin_m))))
     return out
 
