@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from uavsim.flight.attitude import quat_to_rotmat
+
 __all__ = [
     "spherical_to_cartesian", "cartesian_to_spherical", "rot_x", "rot_y", "rot_z", "mount_rotation",
     "SensorPose", "compose", "transform_points", "inverse_transform_points", "sensor_to_body",
@@ -76,13 +78,9 @@ def mount_rotation(azimuth_rad: float, elevation_rad: float, roll_rad: float) ->
 
 
 def quat_to_mat(quat_wxyz) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) (MuJoCo order) -> 3x3 rotation matrix."""
+    """Unit quaternion (w, x, y, z) (MuJoCo order, normalised here) -> 3x3 rotation matrix."""
     w, x, y, z = (float(v) for v in np.asarray(quat_wxyz, dtype=float) / np.linalg.norm(quat_wxyz))
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(quat_to_rotmat(w, x, y, z)).reshape(3, 3)
 
 
 @dataclass(frozen=True, eq=False)

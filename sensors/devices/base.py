@@ -22,6 +22,7 @@ from sensors.detection import Detection, Frame
 from sensors.devices.mount import Mount, mount_offset
 from sensors.devices.noise import angle_sigma_rad, range_sigma_m
 from sensors.frames import SensorPose
+from uavsim.flight.attitude import quat_to_rotmat
 
 __all__ = [
     "SensorConfig", "RangeSensorConfig", "Sensor", "WorldView", "SensorHook", "attach_to_runner", "runner_pose",
@@ -150,22 +151,15 @@ class Sensor(Protocol):
 
 
 def _quat_mat(q) -> np.ndarray:
-    """Rotation matrix of a (w, x, y, z) quaternion, in plain floats (cheap for one)."""
-    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q if type(q) is tuple else (float(c) for c in q)
-    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w * n, x * n, y * n, z * n
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    """Rotation matrix of a (w, x, y, z) quaternion, normalised here, in plain floats (cheap for one)."""
+    return np.array(_quat_floats(*(q.tolist() if isinstance(q, np.ndarray) else q if type(q) is tuple
+                                    else (float(c) for c in q)))).reshape(3, 3)
 
 
 def _quat_floats(w: float, x: float, y: float, z: float) -> tuple:
-    """``_quat_mat`` as 9 row-major floats."""
+    """``quat_to_rotmat`` of the normalised quaternion (9 row-major floats)."""
     n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w * n, x * n, y * n, z * n
-    return (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+    return quat_to_rotmat(w * n, x * n, y * n, z * n)
 
 
 def _pose_parts(pose):
@@ -270,9 +264,10 @@ class SensorHook:
         object.__setattr__(pose, "velocity_mps", v)
         return pose
 
-    def pose_from_floats(self, x: float, y: float, z: float, Rf: tuple) -> SensorPose:
-        """``sensor_pose`` for a body position and a row-major body rotation Rf (9 floats), without
-        velocity (zero), in plain floats (two small arrays instead of four numpy products)."""
+    def pose_from_floats(self, x: float, y: float, z: float, Rf: tuple, velocity_mps: np.ndarray = _ZERO3) -> SensorPose:
+        """``sensor_pose`` for a body position and a row-major body rotation Rf (9 floats), with the
+        given sensor velocity (default zero), in plain floats (two small arrays instead of four numpy
+        products)."""
         R0, R1, R2, R3, R4, R5, R6, R7, R8 = Rf
         ox, oy, oz = self._off
         m0, m1, m2, m3, m4, m5, m6, m7, m8 = self._rbs
@@ -283,8 +278,14 @@ class SensorHook:
             (R0 * m0 + R1 * m3 + R2 * m6, R0 * m1 + R1 * m4 + R2 * m7, R0 * m2 + R1 * m5 + R2 * m8),
             (R3 * m0 + R4 * m3 + R5 * m6, R3 * m1 + R4 * m4 + R5 * m7, R3 * m2 + R4 * m5 + R5 * m8),
             (R6 * m0 + R7 * m3 + R8 * m6, R6 * m1 + R7 * m4 + R8 * m7, R6 * m2 + R7 * m5 + R8 * m8))))
-        object.__setattr__(pose, "velocity_mps", _ZERO3)
+        object.__setattr__(pose, "velocity_mps", velocity_mps)
         return pose
+
+    def pose_from_unit_quat(self, x: float, y: float, z: float, w: float, i: float, j: float, k: float,
+                            velocity_mps: np.ndarray = _ZERO3) -> SensorPose:
+        """``pose_from_floats`` for a body position and a unit quaternion (w, i, j, k), as
+        ``Runner.pose_floats_at`` returns it (already normalised: not normalised again)."""
+        return self.pose_from_floats(x, y, z, quat_to_rotmat(w, i, j, k), velocity_mps)
 
     def measure_at(self, t_s: float, aircraft_pose) -> list[Detection]:
         p, R, v, w = _pose_parts(aircraft_pose)
@@ -296,8 +297,7 @@ class SensorHook:
     def __call__(self, t_s: float, runner) -> None:
         pf = None if self.needs_velocity else getattr(runner, "pose_floats_at", None)
         if pf is not None:
-            x, y, z, qw, qx, qy, qz = pf(t_s)
-            pose = self.pose_from_floats(x, y, z, _quat_floats(qw, qx, qy, qz))
+            pose = self.pose_from_unit_quat(*pf(t_s))
         else:
             p, R, v, w = runner_pose(runner, t_s, self.needs_velocity)
             pose = self.sensor_pose(p, R, v, w)

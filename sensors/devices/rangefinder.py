@@ -77,6 +77,21 @@ class Rangefinder:
     def sensor_id(self) -> str:
         return self.config.name
 
+    @property
+    def single_ray(self) -> bool:
+        """One ray along the boresight (not a beam cone): a caller may cast it itself and hand the range to
+        ``detection_from_range``."""
+        return self._local is None
+
+    def detection_from_range(self, t_s: float, dist: float, gid: int, pose: SensorPose, world) -> list[Detection]:
+        """The detections of a true range ``dist`` [m] to geom ``gid`` (none outside [min, max] range): the
+        noise drawn from this sensor's Generator, as ``measure`` does."""
+        if not (self.config.min_range_m <= dist <= self.config.max_range_m):
+            return []
+        truth = int(world.geom_obstacle[gid])
+        return [spherical_detection(t_s, self.config, (dist, 0.0, 0.0), pose, self.rng,
+                                    truth if truth >= 0 else None, covariance=self._cov, sigma=self._sig)]
+
     def true_range(self, t_s: float, pose: SensorPose, world) -> tuple[float, int]:
         """Exact range [m] (inf if none within max_range) and geom id hit."""
         rc = world.raycaster
@@ -94,8 +109,6 @@ class Rangefinder:
         dist, gid = self.true_range(t_s, pose, world)
         if not math.isfinite(dist):
             return []
-        truth = int(world.geom_obstacle[gid])
-        return [spherical_detection(t_s, self.config, (dist, 0.0, 0.0), pose, self.rng,
-                                    truth if truth >= 0 else None, covariance=self._cov, sigma=self._sig)]
+        return self.detection_from_range(t_s, dist, gid, pose, world)
 
 

@@ -104,7 +104,7 @@ def _is_simple_laser(sensor: Any) -> bool:
     """A single-ray rangefinder without latency (the laser group hook's fast path applies)."""
     from sensors.devices.rangefinder import Rangefinder
 
-    return isinstance(sensor, Rangefinder) and sensor._local is None and sensor.config.latency_s == 0.0
+    return isinstance(sensor, Rangefinder) and sensor.single_ray and sensor.config.latency_s == 0.0
 
 
 _CULL_MAX_SPHERES = 1024  # above this many geoms the laser rays go straight to the ray cast
@@ -136,9 +136,10 @@ def _cull_geometry(world: World) -> tuple[bool, list, list, list | None]:
             return False, [], [], None
         else:
             spheres.append(c + (float(model.geom_rbound[g]) + CULL_EPS_M,))
-    if rc.n_movers and (rc.static_geomgroup is None or rc._mv_lin is None):
+    linear = rc.linear_mover_spheres() if rc.n_movers else None
+    if rc.n_movers and (rc.static_geomgroup is None or linear is None):
         return False, [], [], None
-    movers = [r[5:] + (r[4] + CULL_EPS_M,) for r in rc._mv_lin] if rc.n_movers else None
+    movers = [r[:6] + (r[6] + CULL_EPS_M,) for r in linear] if rc.n_movers else None
     if len(spheres) + (len(movers) if movers else 0) > _CULL_MAX_SPHERES:
         return False, [], [], None  # very many geoms: the cull loop would cost more than mj_ray's own culling
     return True, planes, spheres, movers
@@ -378,37 +379,18 @@ class ClosedLoop:
 
     # ------------------------------------------------------------ sensors
     def _sensor_tick(self, hook: SensorHook) -> Callable[[float, Runner], None]:
-        """The runner hook of one sensor: true pose at t, measure, deliver, track.
-
-        The sensor pose is composed here (site offset and mount rotation of
-        the SensorHook, the runner's interpolated pose, the aircraft velocity
-        at the end of the step): SensorHook.measure_at does the same through
-        a generic pose parser and np.cross, which cost more than the ray cast.
-        """
+        """The runner hook of one sensor: true pose at t (``SensorHook.pose_from_unit_quat`` of the
+        runner's interpolated pose, with the aircraft velocity at the end of the step), measure,
+        deliver, track."""
         sensor, world, runner = hook.sensor, self.world, self.runner
         track = self.timer.wrap("tracking", self.tracker.update)
         immediate = sensor.config.latency_s == 0.0
         fusing = self.fusion is not None
         pose_f = runner.pose_floats_at
-        ox, oy, oz = hook.offset_m.tolist()
-        (m0, m1, m2), (m3, m4, m5), (m6, m7, m8) = hook.R_body_sensor.tolist()
-        new_pose = object.__new__
-        set_attr = object.__setattr__
+        pose_of = hook.pose_from_unit_quat
 
         def measure(t_s: float) -> list[Detection]:
-            x, y, z, w, i, j, k = pose_f(t_s)
-            ii, jj, kk, ij, ik, jk, wi, wj, wk = i * i, j * j, k * k, i * j, i * k, j * k, w * i, w * j, w * k
-            R0, R1, R2 = 1 - 2 * (jj + kk), 2 * (ij - wk), 2 * (ik + wj)
-            R3, R4, R5 = 2 * (ij + wk), 1 - 2 * (ii + kk), 2 * (jk - wi)
-            R6, R7, R8 = 2 * (ik - wj), 2 * (jk + wi), 1 - 2 * (ii + jj)
-            pose = new_pose(SensorPose)  # float64 arrays built here: skip SensorPose's re-conversion
-            set_attr(pose, "position_m", np.array((x + R0 * ox + R1 * oy + R2 * oz, y + R3 * ox + R4 * oy + R5 * oz,
-                                                   z + R6 * ox + R7 * oy + R8 * oz)))
-            set_attr(pose, "rotation", np.array((
-                (R0 * m0 + R1 * m3 + R2 * m6, R0 * m1 + R1 * m4 + R2 * m7, R0 * m2 + R1 * m5 + R2 * m8),
-                (R3 * m0 + R4 * m3 + R5 * m6, R3 * m1 + R4 * m4 + R5 * m7, R3 * m2 + R4 * m5 + R5 * m8),
-                (R6 * m0 + R7 * m3 + R8 * m6, R6 * m1 + R7 * m4 + R8 * m7, R6 * m2 + R7 * m5 + R8 * m8))))
-            set_attr(pose, "velocity_mps", runner.velocity)
+            pose = pose_of(*pose_f(t_s), runner.velocity)
             dets = sensor.measure(t_s, pose, world)
             hook.n_measurements += 1
             if immediate:
@@ -429,13 +411,10 @@ class ClosedLoop:
         reach no geom (exact); then one ``RayCaster.ray`` per remaining laser at
         the tick time (the movers where they are at that time), and a Detection only on a hit in
         [min_range_m, max_range_m], drawn from that laser's own Generator
-        exactly as ``Rangefinder.measure`` (same rae_true, sigma, covariance);
+        by that laser's ``Rangefinder.detection_from_range`` (its own Generator, as ``measure``);
         the tick's detections go to the tracker as one batch.
         """
-        from sensors.devices.base import spherical_detection
-
         world, runner, rc = self.world, self.runner, self.world.raycaster
-        geom_obstacle = world.geom_obstacle
         ray = rc.ray
         lasers = []
         table = np.zeros((len(group), 8))
@@ -443,7 +422,7 @@ class ClosedLoop:
             sen, cfg = hook.sensor, hook.sensor.config
             table[n, :3], table[n, 3:6] = hook.offset_m, hook.R_body_sensor[:, 0]
             table[n, 6], table[n, 7] = float(cfg.min_range_m), float(cfg.max_range_m)
-            lasers.append((hook, sen, cfg, float(cfg.min_range_m), float(cfg.max_range_m)))
+            lasers.append((hook, sen, float(cfg.min_range_m), float(cfg.max_range_m)))
         track = self.timer.wrap("tracking", self.tracker.update)
         fusing = self.fusion is not None
         zero3 = np.zeros(3)
@@ -452,14 +431,12 @@ class ClosedLoop:
         spheres_a = np.array(static_spheres, dtype=float).reshape(-1, 4)
         movers_a = np.array(movers or [], dtype=float).reshape(-1, 7)
         rot, rays = np.empty(9), np.empty((len(group), 6))
-        prev_q, cur_q = runner._prev_qpos, runner._qpos_view
         geometry = laser_tick_geometry
+        endpoints = runner.step_endpoints
 
         def measure(t_s: float) -> list[Detection]:
-            if runner._prev_n != runner.n - 1:
-                runner.pose_floats_at(t_s)  # keeps the step's start pose (no hook ran this step yet)
-            mask = geometry(t_s, runner._prev_t, runner.n * runner._dt, prev_q, cur_q, table, cull,
-                            planes_a, spheres_a, movers_a, rot, rays)
+            t0, t1, prev_q, cur_q = endpoints()
+            mask = geometry(t_s, t0, t1, prev_q, cur_q, table, cull, planes_a, spheres_a, movers_a, rot, rays)
             if mask <= 0:
                 if mask < 0:
                     runner.pose_floats_at(t_s)  # raises: t_s outside the last physics step
@@ -467,7 +444,7 @@ class ClosedLoop:
                     hook.n_measurements += 1
                 return []
             out: list[Detection] = []
-            for n, (hook, sen, cfg, rmin, rmax) in enumerate(lasers):
+            for n, (hook, sen, rmin, rmax) in enumerate(lasers):
                 hook.n_measurements += 1
                 if not mask >> n & 1:
                     continue  # no geom's bounding sphere or plane within reach: a miss (exact)
@@ -476,9 +453,7 @@ class ClosedLoop:
                 if not (rmin <= dist <= rmax):
                     continue
                 pose = SensorPose(o, rot.reshape(3, 3) @ hook.R_body_sensor, zero3)
-                truth = int(geom_obstacle[gid])
-                out.append(spherical_detection(t_s, cfg, (dist, 0.0, 0.0), pose, sen.rng,
-                                               truth if truth >= 0 else None, covariance=sen._cov, sigma=sen._sig))
+                out.extend(sen.detection_from_range(t_s, dist, gid, pose, world))
             return out
 
         measure = self.timer.wrap("sensor " + "+".join(h.sensor.sensor_id for h in group), measure)
@@ -782,11 +757,7 @@ def build(s: Scenario, seeds: np.random.SeedSequence | None = None, *, record: b
         runner.add_pre_step(timer.wrap("obstacle motion", move) if profile else move)
     loop = ClosedLoop(s, world, runner, seeds, timer, record=record)
     if profile:
-        # instance attributes shadow the methods Runner.step calls through self
-        # Runner._advance reads self._wrench once per run: wrap it on the instance
-        runner._wrench = timer.wrap("aerodynamics", runner._wrench)  # type: ignore[method-assign]
-        runner._control = timer.wrap("autopilot", runner._control)  # type: ignore[method-assign]
-        runner._log = timer.wrap("logging", runner._log)  # type: ignore[method-assign]
+        runner.instrument(timer.wrap)
     return world, runner, loop, timer
 
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 
 def wrap_pi(angle: float) -> float:
     """Wrap an angle to [-pi, pi) [rad]."""
@@ -28,6 +30,25 @@ def quat_to_rotmat(w: float, x: float, y: float, z: float) -> tuple[float, ...]:
     return (1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy),
             2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx),
             2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy))
+
+
+def quats_to_matrices(quat_wxyz) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from quaternions (..., 4) ordered w, x, y, z, normalised first (so
+    MuJoCo's float round-off does not leak a scale into the transform); ``quat_to_rotmat`` vectorised."""
+    q = np.asarray(quat_wxyz, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - w * z)
+    r[..., 0, 2] = 2 * (x * z + w * y)
+    r[..., 1, 0] = 2 * (x * y + w * z)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - w * x)
+    r[..., 2, 0] = 2 * (x * z - w * y)
+    r[..., 2, 1] = 2 * (y * z + w * x)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
 
 
 def aviation_from_rotmat(R: tuple[float, ...]) -> tuple[float, float, float]:

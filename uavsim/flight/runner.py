@@ -294,6 +294,22 @@ class Runner:
         return AircraftState(self.time_s, x, y, z, vx, vy, vz, roll, pitch, heading, p, -q, -r,
                              Va, alpha, beta, math.atan2(vx, vy), math.hypot(vx, vy), (qw, qx, qy, qz))
 
+    def step_endpoints(self) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """(t0, t1 [s], free-joint qpos at t0, at t1) of the last physics step: what ``pose_at``
+        interpolates, for compiled callers that interpolate themselves. The arrays are the runner's own
+        buffers (read only; valid until the next step)."""
+        if self._prev_n != self.n - 1:     # no hook ran this step: the start pose was not kept
+            self._prev_qpos[:] = self._qpos_view
+            self._prev_t, self._prev_n = self.time_s, self.n
+        return self._prev_t, self.time_s, self._prev_qpos, self._qpos_view
+
+    def instrument(self, wrap: Callable[[str, Callable], Callable]) -> None:
+        """Wrap the per-step stages with ``wrap(name, fn)`` (a stage timer): "aerodynamics" (the wrench),
+        "autopilot" (the control step) and "logging". Call before ``run``."""
+        self._wrench = wrap("aerodynamics", self._wrench)
+        self._control = wrap("autopilot", self._control)
+        self._log = wrap("logging", self._log)
+
     def pose_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """(position [m], quaternion w,x,y,z) at a time within the last physics step.
 

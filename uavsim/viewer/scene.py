@@ -27,29 +27,12 @@ import re
 
 import numpy as np
 
+from uavsim.flight.attitude import quats_to_matrices
+
 _DEFAULT_RGBA = np.array([0.5, 0.5, 0.5, 1.0], dtype=np.float32)
 
 
-def quat_wxyz_to_matrix(quat_wxyz) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from unit quaternions (..., 4) ordered w, x, y, z.
-
-    The quaternion is normalised first, so MuJoCo's float round-off does not
-    leak a scale into the transform.
-    """
-    q = np.asarray(quat_wxyz, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    r = np.empty(q.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 0, 1] = 2 * (x * y - w * z)
-    r[..., 0, 2] = 2 * (x * z + w * y)
-    r[..., 1, 0] = 2 * (x * y + w * z)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - w * x)
-    r[..., 2, 0] = 2 * (x * z - w * y)
-    r[..., 2, 1] = 2 * (y * z + w * x)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+quat_wxyz_to_matrix = quats_to_matrices   # the viewer's name for it
 
 
 def pose_matrix(pos, quat_wxyz) -> np.ndarray:

@@ -170,6 +170,13 @@ class RayCaster:
             np.ascontiguousarray(mover_linear[0], dtype=float), np.ascontiguousarray(mover_linear[1], dtype=float))
         self._AVO = None if self._AV is None else np.ascontiguousarray(np.stack(self._AV + (self._body_off,)))
 
+    def linear_mover_spheres(self) -> list[tuple] | None:
+        """Each mover's (ax, ay, az, vx, vy, vz, bounding radius) when all movers are straight-line (None
+        otherwise): for callers that cull rays against the movers' spheres at a time t (centre a + v t)."""
+        if self._mv_lin is None:
+            return None
+        return [r[5:] + (r[4],) for r in self._mv_lin]
+
     def hold_parts(self):
         """For a compiled caller that holds the movers itself (``hold_kernel``, then ``mark_held``):
         (geom_xpos rows, xipos rows, saved (2, k, 3), (A, V, body offset) (3, k, 3)) of straight-line
