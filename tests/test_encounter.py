@@ -98,7 +98,7 @@ def test_fusion_of_overlapping_sensors_feeds_the_tracker_and_avoids(fusion):
     s = scenario_from_dict(set_path(d, "tracking.fusion", fusion))
     world, runner, loop, _ = build(s, record=False)
     runner.run(s.duration_s)
-    assert loop.n_fused > 0 and loop.n_superseded >= 2 * loop.n_fused
+    assert loop.fusion.n_fused > 0 and loop.fusion.n_superseded >= 2 * loop.fusion.n_fused
     assert loop.tracker.n_tracks_created >= 1
     m = run_encounter(s, record=False).metrics
     assert not m.collision
@@ -155,11 +155,12 @@ def _ray_may_hit(px, py, pz, dx, dy, dz, rmax, planes, spheres):
 def test_laser_cull_never_drops_a_ray_that_hits_within_range():
     """The laser hook's bounding-sphere/plane cull is exact: every culled ray is a miss within range,
     on rays aimed near the standard encounter's obstacles (static tower, movers, ground) at random times."""
-    from uavsim.encounter.closed_loop import _cull_geometry, build
+    from uavsim.encounter.closed_loop import build
+    from uavsim.encounter.laser_cull import cull_geometry
 
     s = load_scenario(SCEN / "standard.toml")
     world, runner, _, _ = build(s, record=False)
-    cull, planes, static, movers = _cull_geometry(world)
+    cull, planes, static, movers = cull_geometry(world)
     assert cull and planes and static and movers
     rc, rng = world.raycaster, np.random.default_rng(5)
     rmax, culled, hits = 100.0, 0, 0
@@ -184,12 +185,13 @@ def test_laser_cull_never_drops_a_ray_that_hits_within_range():
 def test_compiled_laser_cull_matches_the_python_reference():
     """uavsim.encounter.laser_kernel.segment_may_hit gives the plain-Python segment test's verdict on every ray,
     movers included."""
-    from uavsim.encounter.closed_loop import _cull_geometry, build
+    from uavsim.encounter.closed_loop import build
+    from uavsim.encounter.laser_cull import cull_geometry
     from uavsim.encounter.laser_kernel import segment_may_hit
 
     s = load_scenario(SCEN / "standard.toml")
     world, _, _, _ = build(s, record=False)
-    _, planes, static, movers = _cull_geometry(world)
+    _, planes, static, movers = cull_geometry(world)
     pa, sa, ma = (np.array(x, dtype=float) for x in (planes, static, movers))
     rng = np.random.default_rng(11)
     agree = hits = 0
@@ -258,7 +260,7 @@ def test_laser_group_hook_gives_the_generic_sensor_hooks_detections(monkeypatch,
     runs = []
     for fast in (True, False):
         if not fast:
-            monkeypatch.setattr(enc, "_is_simple_laser", lambda sensor: False)
+            monkeypatch.setattr(enc, "is_simple_laser", lambda sensor: False)
         r = enc.run_encounter(s)
         runs.append([x for x in r.detections if x.sensor_id.startswith("laser")])
     a, b = runs

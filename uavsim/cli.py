@@ -176,7 +176,8 @@ def _count(text: str) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``uavsim run``: validate (the scenario, every --set, the output folder), fly, print, write."""
-    from uavsim.encounter.closed_loop import run_encounter, write_outputs
+    from uavsim.encounter.closed_loop import run_encounter
+    from uavsim.encounter.outputs import write_outputs
     from uavsim.encounter.report import format_report
 
     scenario = load_scenario(resolve_scenario(args.scenario))

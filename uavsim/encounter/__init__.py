@@ -11,7 +11,7 @@ import importlib
 
 _EXPORTS = {
     "run_encounter": "closed_loop", "build": "closed_loop", "run_config": "closed_loop",
-    "write_outputs": "closed_loop", "EncounterResult": "closed_loop", "ClosedLoop": "closed_loop",
+    "write_outputs": "outputs", "EncounterResult": "outputs", "ClosedLoop": "closed_loop",
     "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario",
     "scenario_from_dict": "scenario", "scenario_to_dict": "scenario",
     "RunMetrics": "metrics", "compute_metrics": "metrics", "aggregate": "metrics",
