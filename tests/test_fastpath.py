@@ -40,7 +40,8 @@ def test_compiled_kernels_equal_their_python_source(module):
     Python (the comparison its self-check makes), and the bindings are restored afterwards."""
     mod = importlib.import_module(module)
     fp = getattr(mod, "FAST", None) or mod._FAST
-    scope = [m for m in (module, "sensors.shapes.fit_kernel", "sensors.shapes.fit_solver") if m in sys.modules]
+    scope = [m for m in (module, "sensors.shapes.fit_kernel", "sensors.shapes.fit_solver", "sensors.shapes.fit_problem")
+             if m in sys.modules]
     before = {m: dict(vars(sys.modules[m])) for m in scope}
     compiled, python = fastpath.run_both(fp.kernels, scope, mod._probe)
     assert fastpath.compare(fp.name, compiled, python, rtol=1e-9, atol=1e-9) is None

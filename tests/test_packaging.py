@@ -22,3 +22,10 @@ def test_shipped_scenarios_are_package_data():
     assert scenario_path("head_on").parent == ROOT / "uavsim" / "scenarios"
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
     assert "scenarios/*.toml" in data["uavsim"]
+
+
+def test_no_module_of_the_library_is_over_500_lines():
+    """Small modules with one job (the redesign's bound): a module that grows past it is split."""
+    long = {str(p.relative_to(ROOT)): n for top in ("uavsim", "sensors", "planners") for p in (ROOT / top).rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > 500}
+    assert not long, long

@@ -26,7 +26,7 @@ import math
 import numba
 
 from sensors.devices.mjc import geom_distance, multi_ray
-from uavsim.world.raycast import hold_kernel, restore_kernel
+from uavsim.world.raycast_kernels import hold_kernel, restore_kernel
 
 __all__ = ["cull", "line_of_sight", "confirm", "compact", "fan_init", "fan_dirs", "fan_update", "fan_finish"]
 

@@ -291,3 +291,25 @@ def scene_xml_path(name: str) -> Path:
     """models/aircraft/<name>/scene.xml (airframe + ground + light)."""
     load_airframe(name)
     return models_dir() / "aircraft" / name / "scene.xml"
+
+
+def find_airframe_body(model, body_name: str | None, prefix: str) -> int:
+    """Id of the airframe body in a MuJoCo model: ``body_name``, else ``<prefix>airframe``, else the one body
+    named ``airframe`` or ``.../airframe``."""
+    import mujoco
+
+    if body_name is not None:
+        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body_name)
+        if bid < 0:
+            raise ValueError(f"Runner.body_name = {body_name!r}: no such body in the model")
+        return bid
+    want = prefix + "airframe"
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, want)
+    if bid >= 0:
+        return bid
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) or "" for i in range(model.nbody)]
+    hits = [i for i, nm in enumerate(names) if nm == "airframe" or nm.endswith("/airframe")]
+    if len(hits) != 1:
+        raise ValueError(f"Runner.body_name = None (prefix {prefix!r}): expected exactly one body named "
+                         f"'airframe' or '<prefix>/airframe', found {[names[i] for i in hits]}")
+    return hits[0]

@@ -33,33 +33,18 @@ import numpy as np
 
 from uavsim.flight.aero_kernel import airframe_wrench, pack_constants
 from uavsim.flight.aerodynamics import AeroModel, trim_point
-from uavsim.flight.airframe import Airframe, load_airframe, scene_xml_path
+from uavsim.flight.airframe import Airframe, find_airframe_body, load_airframe, scene_xml_path
 from uavsim.flight.attitude import aviation_from_rotmat, euler_rates, quat_from_aviation, quat_to_rotmat
 from uavsim.flight.autopilot import AircraftState, Autopilot, AutopilotConfig
 from uavsim.flight.command import Command
 from uavsim.flight.contact_gate import ContactGate, contact_possible
+from uavsim.flight.errors import GroundCollision, SimulationDiverged, SimulationError
 from uavsim.flight.flight_scenario import FlightScenario
 from uavsim.flight.trajectory import TrajectoryLog
 
 __all__ = ["Runner", "SimulationError", "SimulationDiverged", "GroundCollision", "AircraftState"]
 
 _DEG = 180.0 / math.pi
-
-
-class SimulationError(RuntimeError):
-    """The run cannot continue.  Attributes: t_s, quantity, value."""
-
-    def __init__(self, t_s: float, quantity: str, value, message: str) -> None:
-        super().__init__(f"t = {t_s:.3f} s: {quantity} = {value!r}: {message}")
-        self.t_s, self.quantity, self.value = t_s, quantity, value
-
-
-class SimulationDiverged(SimulationError):
-    """NaN/inf state, body rates or speeds beyond any flyable value, or a MuJoCo warning."""
-
-
-class GroundCollision(SimulationError):
-    """The CG went below scenario.min_altitude_m or an airframe geom touched the ground."""
 
 
 def _due_order(entry: tuple) -> tuple:
@@ -73,24 +58,6 @@ class _Hook:
         self.name, self.rate_hz, self.callback, self.phase_s = name, rate_hz, callback, phase_s
         self.k = 0
         self.t_next = phase_s
-
-
-def _find_airframe_body(model: mujoco.MjModel, body_name: str | None, prefix: str) -> int:
-    if body_name is not None:
-        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body_name)
-        if bid < 0:
-            raise ValueError(f"Runner.body_name = {body_name!r}: no such body in the model")
-        return bid
-    want = prefix + "airframe"
-    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, want)
-    if bid >= 0:
-        return bid
-    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) or "" for i in range(model.nbody)]
-    hits = [i for i, nm in enumerate(names) if nm == "airframe" or nm.endswith("/airframe")]
-    if len(hits) != 1:
-        raise ValueError(f"Runner.body_name = None (prefix {prefix!r}): expected exactly one body named "
-                         f"'airframe' or '<prefix>/airframe', found {[names[i] for i in hits]}")
-    return hits[0]
 
 
 class Runner:
@@ -122,7 +89,7 @@ class Runner:
             raise ValueError(f"Runner.model.opt.density = {model.opt.density!r} (viscosity {model.opt.viscosity!r}): "
                              "must be 0: MuJoCo's fluid model would add drag on top of the coefficient model")
         model.opt.timestep = scenario.physics_dt_s
-        self.body_id = _find_airframe_body(model, body_name, prefix)
+        self.body_id = find_airframe_body(model, body_name, prefix)
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, self.body_id)
         self.prefix = name[: -len("airframe")] if name.endswith("airframe") else prefix
         # the free joint: on the airframe body or on an attachment-frame ancestor at the same pose
@@ -250,10 +217,6 @@ class Runner:
         return self._dt
 
     @property
-    def control_dt_s(self) -> float:
-        return self._ctrl_every * self._dt
-
-    @property
     def time_s(self) -> float:
         return self.n * self._dt
 
@@ -311,49 +274,25 @@ class Runner:
         self._log = wrap("logging", self._log)
 
     def pose_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """(position [m], quaternion w,x,y,z) at a time within the last physics step.
-
-        Position is interpolated linearly and orientation by slerp between the
-        states at the start and the end of the step.  The start state is kept
-        only while hooks are registered; without hooks only t_s = time_s is valid.
-        """
-        if self._prev_n != self.n - 1:     # no hook ran this step: the start pose was not kept
-            self._prev_qpos[:] = self._qpos_view
-            self._prev_t, self._prev_n = self.time_s, self.n
-        t0, t1 = self._prev_t, self.time_s
-        tol = 1e-9 * max(1.0, t1)
-        if not (t0 - tol <= t_s <= t1 + tol):
-            raise ValueError(f"Runner.pose_at t_s = {t_s!r}: must lie within the last physics step [{t0}, {t1}] s")
-        qa = self._qadr
-        a = self._prev_qpos
-        b = self.data.qpos[qa:qa + 7]
-        f = 0.0 if t1 <= t0 else min(1.0, max(0.0, (t_s - t0) / (t1 - t0)))
-        pos = a[:3] + f * (b[:3] - a[:3])
-        q0, q1 = a[3:7], b[3:7].copy()
-        dot = float(q0 @ q1)
-        if dot < 0.0:
-            q1, dot = -q1, -dot
-        if dot > 0.9995:
-            quat = q0 + f * (q1 - q0)
-        else:
-            th = math.acos(dot)
-            s = math.sin(th)
-            quat = (math.sin((1 - f) * th) / s) * q0 + (math.sin(f * th) / s) * q1
-        return pos, quat / np.linalg.norm(quat)
+        """(position [m], quaternion w,x,y,z) at a time within the last physics step: ``pose_floats_at``
+        as arrays (position linear, orientation slerp between the step's start and end states; the start
+        is kept only while hooks are registered, so without hooks only t_s = time_s is valid)."""
+        x, y, z, w, i, j, k = self._interpolate(t_s, "pose_at")
+        return np.array((x, y, z)), np.array((w, i, j, k))
 
     def pose_floats_at(self, t_s: float) -> tuple[float, float, float, float, float, float, float]:
-        """``pose_at`` in plain floats, (x, y, z [m], qw, qx, qy, qz): the same interpolation.
+        """``pose_at`` in plain floats, (x, y, z [m], qw, qx, qy, qz), for hooks that fire hundreds of times a
+        second (rangefinders), where numpy arrays would cost more than the maths."""
+        return self._interpolate(t_s, "pose_floats_at")
 
-        For hooks that fire hundreds of times a second (rangefinders), where
-        the numpy arrays of ``pose_at`` cost more than the maths.
-        """
+    def _interpolate(self, t_s: float, caller: str) -> tuple[float, float, float, float, float, float, float]:
         if self._prev_n != self.n - 1:     # no hook ran this step: the start pose was not kept
             self._prev_qpos[:] = self._qpos_view
             self._prev_t, self._prev_n = self.time_s, self.n
         t0, t1 = self._prev_t, self.time_s
         tol = 1e-9 * max(1.0, t1)
         if not (t0 - tol <= t_s <= t1 + tol):
-            raise ValueError(f"Runner.pose_floats_at t_s = {t_s!r}: must lie within the last physics step "
+            raise ValueError(f"Runner.{caller} t_s = {t_s!r}: must lie within the last physics step "
                              f"[{t0}, {t1}] s")
         ax, ay, az, aw, ai, aj, ak = self._prev_qpos.tolist()
         bx, by, bz, bw, bi, bj, bk = self._qpos_view.tolist()

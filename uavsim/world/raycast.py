@@ -35,15 +35,13 @@ A miss is reported as distance ``inf`` and geom id -1.
 from __future__ import annotations
 
 import math
-import sys
 from contextlib import contextmanager
 from typing import Callable
 
 import mujoco
-import numba
 import numpy as np
 
-from uavsim import fastpath
+from uavsim.world.raycast_kernels import hold_linear, restore_saved  # noqa: E402
 
 __all__ = ["RayCaster", "group_mask"]
 
@@ -51,37 +49,12 @@ _MESH = int(mujoco.mjtGeom.mjGEOM_MESH)
 _SHIFT_MAX = 8   # up to this many movers, single rays test each mover (no MjData writes)
 
 
-@numba.njit(cache=True)
-def _hold_linear(xp, xi, saved_g, saved_b, A, V, off, t):   # pragma: no cover - compiled
-    """Save the mover geom / body positions, then place the geoms at A + V t and the bodies at
-    A + V t + off (the same arithmetic as the numpy path)."""
-    for i in range(A.shape[0]):
-        for c in range(3):
-            saved_g[i, c] = xp[i, c]
-            saved_b[i, c] = xi[i, c]
-            g = A[i, c] + V[i, c] * t
-            xp[i, c] = g
-            xi[i, c] = g + off[i, c]
 
 
-@numba.njit(cache=True)
-def hold_kernel(xp, xi, S, AVO, t):   # pragma: no cover - compiled
-    """``RayCaster.hold`` for compiled callers (arguments from ``RayCaster.hold_parts``)."""
-    _hold_linear(xp, xi, S[0], S[1], AVO[0], AVO[1], AVO[2], t)
 
 
-@numba.njit(cache=True)
-def restore_kernel(xp, xi, S):   # pragma: no cover - compiled
-    """``RayCaster.release`` for compiled callers."""
-    _restore2(xp, xi, S[0], S[1])
 
 
-@numba.njit(cache=True)
-def _restore2(xp, xi, saved_g, saved_b):   # pragma: no cover - compiled
-    for i in range(xp.shape[0]):
-        for c in range(3):
-            xp[i, c] = saved_g[i, c]
-            xi[i, c] = saved_b[i, c]
 
 
 def group_mask(include_groups) -> np.ndarray:
@@ -195,7 +168,7 @@ class RayCaster:
         if not self.n_movers or self._held:
             return False
         if self._AV is not None:   # straight-line movers: one compiled save-and-place
-            _hold_linear(self._xp_mv, self._xi_mv, self._saved, self._saved_b, self._AV[0], self._AV[1],
+            hold_linear(self._xp_mv, self._xi_mv, self._saved, self._saved_b, self._AV[0], self._AV[1],
                          self._body_off, float(t_s))
         else:
             self._save()
@@ -206,7 +179,7 @@ class RayCaster:
     def release(self) -> None:
         """Put the movers back where they were before ``hold``."""
         if self._held:
-            _restore2(self._xp_mv, self._xi_mv, self._saved, self._saved_b)
+            restore_saved(self._xp_mv, self._xi_mv, self._saved, self._saved_b)
             self._held = False
 
     def ray_now(self, origin: np.ndarray, unit_direction: np.ndarray) -> tuple[float, int]:
@@ -517,17 +490,5 @@ class RayCaster:
         return float(dist[0]), pts[0].copy()
 
 
-def _probe():
-    """Hold two movers at t and restore them."""
-    k = sys.modules[__name__]
-    xp, xi = np.arange(6.0).reshape(2, 3), np.arange(6.0, 12.0).reshape(2, 3)
-    S = np.zeros((2, 2, 3))
-    AVO = np.array([[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]], [[0.5, -1.0, 0.0], [2.0, 0.0, 1.0]],
-                    [[0.1, 0.2, 0.3], [0.0, 0.0, -0.4]]])
-    k.hold_kernel(xp, xi, S, AVO, 1.7)
-    held = (xp.copy(), xi.copy(), S.copy())
-    k.restore_kernel(xp, xi, S)
-    return held, xp, xi
 
 
-FAST = fastpath.kernel_family("raycast", "moving obstacles placed for compiled ray casts", [__name__], _probe)
