@@ -100,10 +100,6 @@ class WaypointTracker:
     def done(self) -> bool:
         return self.index >= len(self.path.waypoints_m)
 
-    @property
-    def next_waypoint_m(self) -> np.ndarray | None:
-        return None if self.done else self.path.waypoints_m[self.index]
-
     def update(self, p_m: np.ndarray, static_centres_m: np.ndarray | None = None,
                static_safety_radii_m: np.ndarray | None = None) -> None:
         """Advance past reached waypoints and skip a current one blocked by a static obstacle.

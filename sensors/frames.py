@@ -105,10 +105,6 @@ class SensorPose:
     def to_world(self, points_sensor) -> np.ndarray:
         return sensor_to_world(points_sensor, self.position_m, self.rotation)
 
-    def to_sensor(self, points_world) -> np.ndarray:
-        return world_to_sensor(points_world, self.position_m, self.rotation)
-
-
 def compose(p_ab, R_ab, p_bc, R_bc):
     """Pose of c in a from pose of b in a and of c in b: (p_ab + R_ab p_bc, R_ab R_bc)."""
     p_ab, R_ab = np.asarray(p_ab, float), np.asarray(R_ab, float)

@@ -169,7 +169,7 @@ def test_sweep_records_carry_provenance_and_a_resume_under_other_versions_warns(
 
     out = tmp_path / "s.jsonl"
     runs = grid_runs([{"name": "demo", "seed": 1, "steps": 50}], {"x": [1, 2, 3]})
-    run_sweep(runs[:2], "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+    run_sweep(runs[:2], "sweep_helpers:demo_run", out, backend="serial", progress=False)
     recs = read_results(out)
     assert all(r["provenance"]["packages"]["mujoco"] == mujoco.__version__ for r in recs.values())
     assert all(r["provenance"]["config_hash"] == k for k, r in recs.items())
@@ -179,7 +179,7 @@ def test_sweep_records_carry_provenance_and_a_resume_under_other_versions_warns(
     first["provenance"]["packages"]["numpy"] = "1.0.0"
     out.write_text("\n".join([json.dumps(first)] + lines[1:]) + "\n")
     with pytest.warns(VersionsChangedWarning, match=r"numpy 1\.0\.0 -> "):
-        run_sweep(runs, "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+        run_sweep(runs, "sweep_helpers:demo_run", out, backend="serial", progress=False)
     recs = read_results(out)
     assert len(recs) == 3 and recs[first["key"]]["provenance"]["packages"]["numpy"] == "1.0.0"
 

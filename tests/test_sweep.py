@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -39,14 +40,14 @@ def test_seed_sequence_from_seed_and_key_only():
 
 def test_serial_and_two_workers_bit_identical(tmp_path):
     runs = grid_runs([BASE], {"x": list(range(8))})
-    s = run_sweep(runs, "uavsim.sweep:demo_run", tmp_path / "serial.jsonl", backend="serial", progress=False)
-    p = run_sweep(runs, "uavsim.sweep:demo_run", tmp_path / "par.jsonl", backend="process", workers=2,
+    s = run_sweep(runs, "sweep_helpers:demo_run", tmp_path / "serial.jsonl", backend="serial", progress=False)
+    p = run_sweep(runs, "sweep_helpers:demo_run", tmp_path / "par.jsonl", backend="process", workers=2,
                   progress=False)
     assert s.executed == p.executed == 8
     a, b = read_results(tmp_path / "serial.jsonl"), read_results(tmp_path / "par.jsonl")
     assert results_fingerprint(a.values()) == results_fingerprint(b.values())
     # and a second call runs nothing
-    again = run_sweep(runs, "uavsim.sweep:demo_run", tmp_path / "par.jsonl", backend="process", workers=2,
+    again = run_sweep(runs, "sweep_helpers:demo_run", tmp_path / "par.jsonl", backend="process", workers=2,
                       progress=False)
     assert again.executed == 0 and again.already_done == 8
 
@@ -54,18 +55,20 @@ def test_serial_and_two_workers_bit_identical(tmp_path):
 def test_torn_last_line_is_dropped_and_rerun(tmp_path):
     runs = grid_runs([BASE], {"x": [1, 2, 3]})
     out = tmp_path / "r.jsonl"
-    run_sweep(runs, "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+    run_sweep(runs, "sweep_helpers:demo_run", out, backend="serial", progress=False)
     text = out.read_text().splitlines(keepends=True)
     out.write_text("".join(text[:2]) + text[2][: len(text[2]) // 2])  # a run killed mid-write
     assert len(read_results(out)) == 2
-    s = run_sweep(runs, "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+    s = run_sweep(runs, "sweep_helpers:demo_run", out, backend="serial", progress=False)
     assert s.executed == 1 and len(out.read_text().splitlines()) == 3
     assert all(json.loads(line) for line in out.read_text().splitlines())
 
 
 _SCRIPT = """
 import sys, time
-from uavsim.sweep import demo_run, grid_runs, run_sweep
+sys.path.insert(0, sys.argv[2])   # the tests folder: sweep_helpers
+from sweep_helpers import demo_run
+from uavsim.sweep import grid_runs, run_sweep
 
 def stalls_after_three(config, seeds):   # the 4th run never finishes: the sweep is killed in it
     if config["x"] >= 3:
@@ -81,7 +84,8 @@ def test_killed_sweep_resumes_without_redoing_finished_runs(tmp_path):
     """SIGKILL while the 4th run is in progress (deterministic: the run function stalls there), then
     resume on 2 workers: the 3 finished runs are kept, the other 7 run once, results as a fresh sweep."""
     out = tmp_path / "k.jsonl"
-    proc = subprocess.Popen([sys.executable, "-c", _SCRIPT, str(out)], start_new_session=True)
+    proc = subprocess.Popen([sys.executable, "-c", _SCRIPT, str(out), str(Path(__file__).resolve().parent)],
+                            start_new_session=True)
     try:
         deadline = time.time() + 120
         while time.time() < deadline and proc.poll() is None:
@@ -95,13 +99,13 @@ def test_killed_sweep_resumes_without_redoing_finished_runs(tmp_path):
     k = len(read_results(out))
     assert k == 3
     runs = grid_runs([{"name": "demo", "seed": 7, "steps": 2000}], {"x": list(range(10))})
-    s = run_sweep(runs, "uavsim.sweep:demo_run", out, backend="process", workers=2, progress=False)
+    s = run_sweep(runs, "sweep_helpers:demo_run", out, backend="process", workers=2, progress=False)
     assert s.already_done == 3 and s.executed == 7
     lines = out.read_text().splitlines()
     keys = [json.loads(x)["key"] for x in lines]
     assert len(lines) == 10 and len(set(keys)) == 10  # no run written twice
     fresh = tmp_path / "fresh.jsonl"
-    run_sweep(runs, "uavsim.sweep:demo_run", fresh, backend="serial", progress=False)
+    run_sweep(runs, "sweep_helpers:demo_run", fresh, backend="serial", progress=False)
     assert results_fingerprint(read_results(out).values()) == results_fingerprint(read_results(fresh).values())
 
 
@@ -112,10 +116,10 @@ def test_ray_backend_without_ray_is_a_clear_error(tmp_path):
     except ImportError:
         pass
     with pytest.raises(RuntimeError, match=r"pip install 'uavsim\[ray\]'"):
-        run_sweep([RunSpec({**BASE, "x": 1})], "uavsim.sweep:demo_run", tmp_path / "r.jsonl", backend="ray",
+        run_sweep([RunSpec({**BASE, "x": 1})], "sweep_helpers:demo_run", tmp_path / "r.jsonl", backend="ray",
                   progress=False)
     with pytest.raises(ValueError, match="backend"):
-        run_sweep([], "uavsim.sweep:demo_run", tmp_path / "r.jsonl", backend="dask")
+        run_sweep([], "sweep_helpers:demo_run", tmp_path / "r.jsonl", backend="dask")
 
 
 def test_uavsim_sweep_cli_grid_resume_and_bad_set(tmp_path, capsys):
@@ -160,12 +164,12 @@ def test_a_file_that_is_not_a_results_file_is_refused_never_truncated(tmp_path):
     notes.write_text("# my notes\n\nimportant\n")
     runs = grid_runs([BASE], {"x": [1, 2]})
     with pytest.raises(ResultsFileError, match=r"notes\.md, line 1: not a sweep record"):
-        run_sweep(runs, "uavsim.sweep:demo_run", notes, backend="serial", progress=False)
+        run_sweep(runs, "sweep_helpers:demo_run", notes, backend="serial", progress=False)
     assert notes.read_text() == "# my notes\n\nimportant\n"
     lines = tmp_path / "other.jsonl"   # JSON lines, but not records (was KeyError: 'key')
     lines.write_text('{"a": 1}\n')
     with pytest.raises(ResultsFileError, match="line 1"):
-        run_sweep(runs, "uavsim.sweep:demo_run", lines, backend="serial", progress=False)
+        run_sweep(runs, "sweep_helpers:demo_run", lines, backend="serial", progress=False)
     assert lines.read_text() == '{"a": 1}\n'
 
 
@@ -174,14 +178,14 @@ def test_a_bad_line_in_the_middle_is_refused_and_the_records_after_it_kept(tmp_p
 
     out = tmp_path / "r.jsonl"
     runs = grid_runs([BASE], {"x": [1, 2, 3, 4]})
-    run_sweep(runs[:3], "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+    run_sweep(runs[:3], "sweep_helpers:demo_run", out, backend="serial", progress=False)
     lines = out.read_text().splitlines()
     out.write_text("\n".join([lines[0], '{"key": "torn', lines[1], lines[2]]) + "\n")
     before = out.read_bytes()
     with pytest.raises(ResultsFileError, match=r"r\.jsonl, line 2"):
         read_results(out, repair=True)
     with pytest.raises(ResultsFileError, match="line 2"):
-        run_sweep(runs, "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+        run_sweep(runs, "sweep_helpers:demo_run", out, backend="serial", progress=False)
     assert out.read_bytes() == before   # nothing deleted
     # only a torn LAST line (no newline) is dropped, and only it
     out.write_text("\n".join(lines) + "\n" + lines[0][:25])
@@ -195,8 +199,8 @@ def test_a_second_sweep_on_the_same_file_is_stopped_by_the_lock(tmp_path):
     holder = _Appender(out)   # as a running sweep holds it
     try:
         with pytest.raises(ResultsFileLocked, match="another sweep is writing it"):
-            run_sweep(grid_runs([BASE], {"x": [1]}), "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+            run_sweep(grid_runs([BASE], {"x": [1]}), "sweep_helpers:demo_run", out, backend="serial", progress=False)
     finally:
         holder.close()
-    s = run_sweep(grid_runs([BASE], {"x": [1]}), "uavsim.sweep:demo_run", out, backend="serial", progress=False)
+    s = run_sweep(grid_runs([BASE], {"x": [1]}), "sweep_helpers:demo_run", out, backend="serial", progress=False)
     assert s.executed == 1

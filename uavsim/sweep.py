@@ -358,20 +358,10 @@ def results_fingerprint(records: Iterable[dict[str, Any]]) -> str:
     return json.dumps(pairs, sort_keys=True, allow_nan=True)
 
 
-def demo_run(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str, Any]:
-    """A cheap deterministic run function for testing sweeps (a seeded random walk).
-
-    ``config["sleep_s"]`` (optional) makes each run take that long.
-    """
-    rng = np.random.default_rng(seeds)
-    walk = np.cumsum(rng.normal(size=int(config.get("steps", 1000))))
-    if config.get("sleep_s"):
-        time.sleep(float(config["sleep_s"]))
-    return {"final": float(walk[-1]), "max": float(np.max(walk)), "x": config.get("x")}
 
 
 __all__ = [
     "RunSpec", "grid_runs", "parse_set_option", "read_results", "run_sweep", "execute_run",
     "run_seed_sequence", "ordered_results", "results_fingerprint", "SweepSummary", "progress_bar",
-    "demo_run", "ScenarioError", "canonical_json", "BackendUnavailable", "ResultsFileError", "ResultsFileLocked",
+    "ScenarioError", "canonical_json", "BackendUnavailable", "ResultsFileError", "ResultsFileLocked",
 ]

@@ -119,11 +119,6 @@ class RangeSensorConfig(SensorConfig):
             return math.radians(self.angle_sigma_deg)
         return angle_sigma_rad(self.accuracy_m, self.max_range_m)
 
-    def spherical_covariance(self) -> np.ndarray:
-        """diag(sigma_r^2, sigma_a^2, sigma_a^2) of a (range, az, el) value."""
-        return np.diag([self.sigma_range_m ** 2, self.sigma_angle_rad ** 2, self.sigma_angle_rad ** 2])
-
-
 @runtime_checkable
 class WorldView(Protocol):
     """What sensor models read from the world (uavsim.world.assembly.World implements it)."""

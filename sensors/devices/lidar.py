@@ -177,10 +177,6 @@ class Lidar:
         k1 = math.floor(t_end_s * r + 1e-9)
         return np.arange(k0, k1 + 1)
 
-    def beam_directions(self, k) -> np.ndarray:
-        """Unit beam directions in sensor axes (n, 3) of ray numbers k."""
-        return self._local[self.position_index(k)]
-
     # ----------------------------------------------------------- casting
     def scan(self, t_start_s: float, t_end_s: float, pose_track, world) -> LidarScan:
         """Cast every scheduled ray in (t_start_s, t_end_s], each at its own time and pose."""

@@ -177,12 +177,6 @@ def unit_sphere():
     return mg.Sphere(1.0)
 
 
-def draw_track(vis, mean_m, cov_m2, n_sigma: float = 3.0) -> None:
-    """A track's n-sigma position ellipsoid (unit sphere scaled by the transform)."""
-    vis.set_object(unit_sphere(), material(LEGEND["track"][1]))
-    vis.set_transform(ellipsoid_transform(mean_m, cov_m2, n_sigma))
-
-
 def draw_zone(vis, radius_m: float, kind: str = "safety") -> None:
     """A zone sphere of ``radius_m`` [m] centred on the parent node (an obstacle body)."""
     import meshcat.geometry as mg

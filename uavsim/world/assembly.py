@@ -239,13 +239,6 @@ class World:
         d = self.data if data is None else data
         return d.xpos[self.aircraft_body_id].copy(), d.xmat[self.aircraft_body_id].reshape(3, 3).copy()
 
-    def write_xml(self, path) -> Path:
-        """Write the whole compiled world (airframe included) as one MJCF file."""
-        path = Path(path)
-        path.write_text(_plain_xml(self.mjcf_root))
-        return path
-
-
 def _assemble(obstacles: tuple, airframe, world_xml, ground: bool, initial_position_m, initial_quat_wxyz,
               timestep_s) -> tuple:
     """The world's MJCF: (root, xml, assets, prefix, (world, mover, probe) geom groups)."""

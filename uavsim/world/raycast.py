@@ -182,15 +182,6 @@ class RayCaster:
             restore_saved(self._xp_mv, self._xi_mv, self._saved, self._saved_b)
             self._held = False
 
-    def ray_now(self, origin: np.ndarray, unit_direction: np.ndarray) -> tuple[float, int]:
-        """One mj_ray with the movers where they are now (held, or the physics state):
-        float64 arrays, unit direction; (distance or inf, geom id or -1)."""
-        dist = mujoco.mj_ray(self.model, self.data, origin, unit_direction, self.geomgroup, 1, self.bodyexclude,
-                             self._gid1)
-        if dist < 0.0:
-            return math.inf, -1
-        return dist, int(self._gid1[0])
-
     @contextmanager
     def at_time(self, t_s: float):
         """Hold the movers at time t_s for several casts (``ray``, ``fan``,

@@ -197,11 +197,6 @@ class Superellipsoid:
         """True where Gamma <= 1 (inside or on the surface)."""
         return self.gamma(points) <= 1.0
 
-    def radial_scale(self, points) -> np.ndarray:
-        """s with Gamma(center + (x - center)/s) = 1: > 1 outside, < 1 inside."""
-        pts = np.atleast_2d(np.asarray(points, float))
-        return radial_scale_local(self.to_local(pts) / self.sizes_m, self.exponents)
-
     def surface_distance_lower_bound(self, points) -> np.ndarray:
         """A distance [m] from world points (N, 3) to the surface, never above the true one.
 

@@ -1,0 +1,20 @@
+"""A cheap deterministic run function for the sweep tests (a seeded random walk); importable by spawned workers, which inherit the test folder on sys.path."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+
+def demo_run(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str, Any]:
+    """A cheap deterministic run function for testing sweeps (a seeded random walk).
+
+    ``config["sleep_s"]`` (optional) makes each run take that long.
+    """
+    rng = np.random.default_rng(seeds)
+    walk = np.cumsum(rng.normal(size=int(config.get("steps", 1000))))
+    if config.get("sleep_s"):
+        time.sleep(float(config["sleep_s"]))
+    return {"final": float(walk[-1]), "max": float(np.max(walk)), "x": config.get("x")}
