@@ -21,10 +21,10 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from experiments.shape_fitting import scan_superellipsoid  # noqa: E402
 from sensors.shapes.clustering import euclidean_clusters  # noqa: E402
 from sensors.shapes.fitting import FitConfig, fit_superellipsoid  # noqa: E402
 from sensors.shapes.reconstruction import LidarReconstructor  # noqa: E402
+from sensors.shapes.synthetic import scan_superellipsoid  # noqa: E402
 from uavsim.world.superellipsoid import Superellipsoid  # noqa: E402
 
 

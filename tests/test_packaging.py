@@ -29,3 +29,19 @@ def test_no_module_of_the_library_is_over_500_lines():
     long = {str(p.relative_to(ROOT)): n for top in ("uavsim", "sensors", "planners") for p in (ROOT / top).rglob("*.py")
             if (n := len(p.read_text().splitlines())) > 500}
     assert not long, long
+
+
+def test_library_tests_do_not_import_the_studies():
+    """Tests mirror the packages; only the tests of experiments (tests/experiments) import experiments."""
+    import ast
+
+    offenders = []
+    for p in (ROOT / "tests").rglob("*.py"):
+        if "experiments" in p.relative_to(ROOT / "tests").parts:
+            continue
+        for node in ast.walk(ast.parse(p.read_text())):
+            mods = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            if any(m == "experiments" or m.startswith("experiments.") for m in mods):
+                offenders.append(str(p.relative_to(ROOT)))
+    assert not offenders, offenders

@@ -40,3 +40,31 @@ def test_same_seed_bit_identical(tmp_path):
     b = cs.run(tmp_path / "b", quick=True, seed=3)
     assert json.dumps(a["figures"], default=str) == json.dumps(b["figures"], default=str)
     assert np.isfinite(a["figures"]["nominal/decorrelated"]["rmse_x_m"])
+
+
+def test_consistent_off_axis_at_large_angular_noise_where_the_ekf_is_not():
+    # 200 seeded runs, target 30 m left and 10 m up of the boresight at 86 m, crossing; sigma_angle = 0.05 rad.
+    from experiments import covariance_study as cs
+    from sensors.consistency import average_bounds, nees
+    from sensors.tracking import kalman
+
+    n_runs, n_scans, dt = 200, cs.N_SCANS, 1.0 / cs.RATE_HZ
+    rng = np.random.default_rng(77)
+    L = np.linalg.cholesky(kalman.process_noise(dt, cs.Q_PSD))
+    truth = np.zeros((n_runs, n_scans, 6))
+    truth[:, 0] = [80.0, 30.0, 10.0, -10.0, -5.0, 0.0]
+    w = rng.standard_normal((n_runs, n_scans, 6)) @ L.T
+    for k in range(1, n_scans):
+        truth[:, k] = truth[:, k - 1] @ kalman.transition(dt).T + w[:, k]
+    sensor = np.zeros((n_scans, 3))
+    sensor[:, 0] = cs.AIRCRAFT_SPEED_MPS * np.arange(n_scans) * dt
+    sigmas = np.array([cs.RADAR_ACCURACY_M / 3.0, 0.05, 0.05])
+    meas = cs.measure(rng, truth, sensor, sigmas)
+    after = np.arange(n_scans) * dt > 1.0
+    lo, hi = average_bounds(6, n_runs)
+    anees = {}
+    for v in ("los_ekf", "ekf"):
+        X, PP = cs.run_variant(v, meas, sensor, sigmas, dt, cs.Q_PSD)
+        anees[v] = nees(truth, X, PP).mean(axis=0)[after].mean()
+    assert lo <= anees["los_ekf"] <= hi, anees
+    assert anees["ekf"] > 1.5 * hi, anees

@@ -18,7 +18,7 @@ from uavsim.encounter.scenario import (
 )
 from uavsim.sweep import grid_runs, read_results, results_fingerprint, run_sweep
 
-SCEN = Path(__file__).resolve().parents[1] / "uavsim" / "scenarios"
+SCEN = Path(__file__).resolve().parents[2] / "uavsim" / "scenarios"
 
 
 @pytest.mark.parametrize("name", ["head_on", "angled_30"])

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from test_world_support import make_world
+from world_support import make_world
 
 from sensors.devices.base import SensorHook, attach_to_runner
 from sensors.devices.lidar import Lidar

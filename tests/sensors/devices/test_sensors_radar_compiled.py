@@ -10,12 +10,12 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from experiments.benchmark_sensors import ALT_M, random_obstacles  # noqa: E402
 from sensors.devices import mjc  # noqa: E402
 from sensors.devices.presets import make_sensor, preset  # noqa: E402
 from sensors.frames import SensorPose, rot_z  # noqa: E402
 from uavsim.world.assembly import build_world  # noqa: E402
 from uavsim.world.obstacles import Obstacle, Shape, Static, Waypoints  # noqa: E402
+from uavsim.world.random_obstacles import ALT_M, random_obstacles  # noqa: E402
 
 
 def _agree(name, world, poses, times, **over):

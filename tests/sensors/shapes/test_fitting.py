@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from experiments.shape_fitting import scan_superellipsoid
 from sensors.shapes.fitting import FitConfig, OnlineShapeFitter, fit_superellipsoid, signed_distance_local
 from sensors.shapes.scoring import score_shapes
+from sensors.shapes.synthetic import scan_superellipsoid
 from uavsim.world.superellipsoid import Superellipsoid
 
 
@@ -140,7 +140,7 @@ def test_frontal_cylinder_size_bias_noise_free_vs_noisy():
     """Many seeds, frontal cylinders at sigma 0 and 0.2 m (margin off): the along-beam polish removes
     the radius shortfall of the normal-distance residual. Measured medians of log(radius / true):
     noise-free -0.0003; sigma 0.2: normal -0.0125, along-beam +0.0015."""
-    from experiments.shape_fitting import random_truth, sensor_position
+    from sensors.shapes.synthetic import random_truth, sensor_position
 
     def bias(sigma, polish, n=30):
         out = []

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_world_support import make_world
+from world_support import make_world
 
 from sensors.devices.base import SensorHook
 from sensors.devices.lidar import LidarConfig

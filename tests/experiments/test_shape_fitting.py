@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from experiments.intervals import wilson
 from experiments.results import read_results
 from experiments.shape_fitting import run
 
@@ -69,9 +70,13 @@ def _names():
 def test_quick_verdicts(quick, name):
     """The acceptance verdicts on the quick run (6 trials per cell). Timing is not asserted (benchmarks print it)."""
     check = {c["name"]: c for c in read_results(quick)["checks"]}[name]
-    if name == FRONTAL and not check["passed"]:
-        # 24 frontal trials in the quick run: one trial is 0.042 of the fraction. The full run
-        # (160 frontal trials, seed 0) measured 0.969 (passes); see /tmp/notes/issue-5.md
-        pytest.xfail(f"quick-run sample: {check['value']:.3f} {check['target']} (full run: 0.969)")
-    assert check["passed"], f"{name}: {check['value']} (target {check['target']})"
+    if name == FRONTAL:
+        # 24 frontal trials in the quick run (one trial is 0.042 of the fraction): the quick run can only
+        # show that its sample does not refute the 0.95 target, i.e. that the target lies below the upper
+        # end of the sample's 95 % Wilson interval; the full run (160 trials) is what measures it.
+        n = sum(1 for r in _trials(quick) if r["view"] == "frontal")
+        k = round(check["value"] * n)
+        assert wilson(k, n)[1] >= 0.95, f"{name}: {k}/{n} refutes the 0.95 target"
+    else:
+        assert check["passed"], f"{name}: {check['value']} (target {check['target']})"
     assert math.isfinite(check["value"])

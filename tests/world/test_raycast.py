@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from test_world_support import make_world
+from world_support import make_world
 
 from uavsim.world.obstacles import Linear, Obstacle, Shape, Static
 

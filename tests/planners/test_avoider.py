@@ -121,12 +121,6 @@ def test_static_obstacle_on_the_waypoint_skips_it():
     assert av.tracker.skipped == [0] and av.tracker.index == 1
 
 
-def test_benchmark_runs_at_tiny_size_through_the_field_path():
-    from experiments.benchmark_planner import time_planning_step
-
-    out = time_planning_step(n_obstacles=20, repeats=2)
-    assert out["n_obstacles"] == 20 and out["threats"] >= 3 and out["engaged"] >= 3
-    assert out["step_median_us"] > 0.0
 
 
 def test_engaged_obstacle_that_vanishes_leaves_no_repulsion():

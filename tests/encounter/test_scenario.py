@@ -120,7 +120,7 @@ def test_round_trip_dotted_paths_and_hash():
 def test_shipped_scenarios_load_and_missing_mount_on_the_real_airframe():
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1] / "uavsim" / "scenarios"
+    root = Path(__file__).resolve().parents[2] / "uavsim" / "scenarios"
     for name in ("head_on", "angled_30", "random_5", "standard"):
         s = load_scenario(root / f"{name}.toml")  # checks mounts against models/aircraft/aerosonde4
         assert s.name == name and s.sensors
@@ -180,7 +180,7 @@ def test_too_many_obstacles_are_refused_before_each_is_validated():
         scenario_to_dict,
     )
 
-    data = scenario_to_dict(load_scenario(Path(__file__).resolve().parents[1] / "uavsim/scenarios/head_on.toml"))
+    data = scenario_to_dict(load_scenario(Path(__file__).resolve().parents[2] / "uavsim/scenarios/head_on.toml"))
     data["obstacles"] = [dict(data["obstacles"][0])] * 100_000
     with pytest.raises(ScenarioError, match=rf"obstacles: 100000 items: at most {MAX_OBSTACLES} allowed"):
         scenario_from_dict(data)   # the count is checked before any item (the message says so)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from test_world_support import make_world, standin_airframe
+from world_support import make_world, standin_airframe
 
 from uavsim.paths import models_dir
 from uavsim.world.assembly import build_world, load_obstacles, write_world
@@ -79,7 +79,7 @@ def test_repeated_builds_share_the_assembled_xml_and_fly_identically():
     from uavsim.encounter.closed_loop import run_encounter
     from uavsim.encounter.scenario import load_scenario, scenario_from_dict, scenario_to_dict, set_path
 
-    s = load_scenario(Path(__file__).resolve().parents[1] / "uavsim" / "scenarios" / "standard.toml")
+    s = load_scenario(Path(__file__).resolve().parents[2] / "uavsim" / "scenarios" / "standard.toml")
     s = scenario_from_dict(set_path(scenario_to_dict(s), "duration_s", 8.0))
     w._ASSEMBLED.clear()
     a = run_encounter(s, record=False)

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from test_world_support import make_world
+from world_support import make_world
 
 from sensors.devices.lidar import Lidar, SweepPattern, linear_pose_track
 from sensors.devices.presets import preset

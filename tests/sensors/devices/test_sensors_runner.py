@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from test_world_support import make_world
+from world_support import make_world
 
 from sensors.devices.base import attach_group_to_runner, attach_to_runner
 from sensors.devices.lidar import Lidar, attach_lidar_to_runner

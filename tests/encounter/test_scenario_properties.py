@@ -24,7 +24,7 @@ from uavsim.encounter.scenario import (
     set_path,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BASE = scenario_to_dict(load_scenario(ROOT / "uavsim" / "scenarios" / "standard.toml"))
 
 

@@ -9,10 +9,10 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from experiments.benchmark_sensors import ALT_M, random_obstacles  # noqa: E402
 from sensors.devices.presets import make_sensor, preset  # noqa: E402
 from sensors.frames import SensorPose, direction_from_angles, rot_z  # noqa: E402
 from uavsim.world.assembly import build_world  # noqa: E402
+from uavsim.world.random_obstacles import ALT_M, random_obstacles  # noqa: E402
 
 
 def _world(n, seed):

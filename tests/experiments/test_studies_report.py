@@ -54,3 +54,15 @@ def test_report_text(tmp_path):
     assert text.startswith("# Turn capability\n\nBeside Table 7.1.")
     assert "**Table 7.1**" in text and "![bank](bank.png)" in text
     assert "| bank below 60 deg | 51 | < 60 | deg | yes |" in text
+
+
+def test_wilson_interval_matches_the_closed_form_and_its_limits():
+    from experiments.intervals import wilson
+
+    lo, hi = wilson(8, 50)   # the chapter-8 radar failures: 16 % [8, 29]
+    assert lo == pytest.approx(0.0834, abs=5e-4) and hi == pytest.approx(0.2852, abs=5e-4)
+    assert wilson(0, 50)[0] == 0.0 and wilson(0, 50)[1] == pytest.approx(0.0713, abs=5e-4)   # [0, 7] %
+    assert wilson(50, 50)[1] == 1.0
+    assert wilson(5, 10, 0.99)[1] - wilson(5, 10, 0.99)[0] > wilson(5, 10)[1] - wilson(5, 10)[0]
+    with pytest.raises(ValueError, match="0 <= k <= n"):
+        wilson(3, 2)

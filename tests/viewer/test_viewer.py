@@ -359,7 +359,7 @@ def test_simulation_path_does_not_import_meshcat():
 def _repo_root():
     from pathlib import Path
 
-    return Path(__file__).resolve().parent.parent
+    return Path(__file__).resolve().parents[2]
 
 
 def test_cli_exports_recording(model, tmp_path):
