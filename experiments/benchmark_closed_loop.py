@@ -37,7 +37,6 @@ acceptance target (>= 100 x real time, aim 200 x).
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import time
@@ -46,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.report import study_parser
 from experiments.results import Check, write_results
 from uavsim.encounter.closed_loop import run_encounter
 from uavsim.encounter.scenario import Scenario, load_scenario, scenario_from_dict, scenario_to_dict, set_path
@@ -163,9 +163,8 @@ def run(out_dir: str | Path | None = None, quick: bool = False, repeats: int = 3
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=None, help="folder for results.json")
-    p.add_argument("--quick", action="store_true", help="10 s of flight, one repeat, 10 obstacles only")
+    p = study_parser("python -m experiments.benchmark_closed_loop", __doc__.splitlines()[0], out="optional",
+                     quick="10 s of flight, one repeat, 10 obstacles only", seed=None)
     p.add_argument("--repeats", type=int, default=3)
     a = p.parse_args(argv)
     run(a.out, a.quick, a.repeats)

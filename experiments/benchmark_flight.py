@@ -13,11 +13,11 @@ the least disturbed wall-clock figure.
 
 from __future__ import annotations
 
-import argparse
 import math
 import statistics
 import time
 
+from experiments.report import study_parser
 from uavsim.flight.command import Command
 from uavsim.flight.flight_scenario import FlightScenario
 from uavsim.flight.runner import Runner
@@ -42,7 +42,8 @@ def measure(duration_s: float = 300.0, physics_dt_s: float = 0.005, control_rate
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = study_parser("python -m experiments.benchmark_flight", __doc__.splitlines()[0], out="none", quick=None,
+                      seed=None)
     ap.add_argument("--duration", type=float, default=300.0, help="simulated seconds per repeat")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--physics-dt", type=float, default=0.005)

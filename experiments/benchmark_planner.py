@@ -23,13 +23,13 @@ The radar is modelled as "obstacle known once inside 120 m and within
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from experiments.report import study_parser
 from planners import (
     AvoiderConfig,
     GlobalPath,
@@ -275,13 +275,12 @@ def run(out: str | None = None, quick: bool = False) -> dict:
     return {"timing": timing, "cases": cases, "range_sweep_min_separation_m": range_sweep}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=None, help="directory for results.json")
-    parser.add_argument("--quick", action="store_true", help="fewer timing repeats")
-    args = parser.parse_args()
+def main(argv: list[str] | None = None) -> int:
+    args = study_parser("python -m experiments.benchmark_planner", __doc__.splitlines()[0], out="optional",
+                        quick="fewer timing repeats", seed=None).parse_args(argv)
     run(args.out, args.quick)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

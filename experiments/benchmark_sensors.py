@@ -34,7 +34,6 @@ alternating batches, so that both see the same load.
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 
@@ -43,6 +42,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from experiments.report import study_parser
 from experiments.results import Check, write_results  # noqa: E402
 from sensors.devices.lidar import Lidar  # noqa: E402
 from sensors.devices.presets import make_sensor, preset  # noqa: E402
@@ -315,14 +315,12 @@ def run(out: str | None = None, quick: bool = False, seed: int = 0, counts=None,
     return figures
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=None)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--seed", type=int, default=0)
-    a = ap.parse_args()
+def main(argv: list[str] | None = None) -> int:
+    a = study_parser("python -m experiments.benchmark_sensors", __doc__.splitlines()[0], out="optional",
+                     quick="fewer repeats").parse_args(argv)
     run(a.out, a.quick, a.seed)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

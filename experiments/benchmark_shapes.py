@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import os
 
+from experiments.report import study_parser
+
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import math  # noqa: E402
 import time  # noqa: E402
 
@@ -37,8 +38,9 @@ def _cpu_ms(fn, repeats: int) -> tuple[float, float]:
     return float(np.median(times)), float(np.percentile(times, 90))
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def main(argv: list[str] | None = None) -> int:
+    ap = study_parser("python -m experiments.benchmark_shapes", __doc__.split("\n")[0], out="none", quick=None,
+                      seed=None)
     ap.add_argument("--repeats", type=int, default=20)
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
@@ -74,7 +76,8 @@ def main(argv: list[str] | None = None) -> None:
     for name, fn in rows:
         med, p90 = _cpu_ms(fn, args.repeats)
         print(f"{name:45s} {med:10.2f} {p90:8.2f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -15,13 +15,13 @@ track, 50 tracks updated in <= 0.3 ms, and the closed loop's 90 Hz radar with
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import time
 
 import numpy as np
 
+from experiments.report import study_parser
 from sensors.tracking import kalman
 from sensors.tracking.converted import Conversion, ConvertedMeasurementFilter, convert
 from sensors.tracking.ekf import SphericalEKF
@@ -138,8 +138,9 @@ def bench_manager_single(repeat: int, n_obstacles: int = 5, n_calls: int = 900) 
     return best
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description="Tracker speed benchmark")
+def main(argv: list[str] | None = None) -> int:
+    p = study_parser("python -m experiments.benchmark_tracking", "Tracker speed benchmark", out="none", quick=None,
+                     seed=None)
     p.add_argument("--repeat", type=int, default=5, help="batches per figure; the best is reported")
     p.add_argument("--cpu", action="store_true",
                    help="time with process CPU time instead of wall-clock (steadier on a shared, overloaded machine)")
@@ -161,7 +162,8 @@ def main(argv: list[str] | None = None) -> None:
           f"{DT / ts:6.1f} x real time")
     t1 = bench_manager_single(max(1, a.repeat // 2))
     print(f"5. TrackManager, one detection per call, 5 tracks: {1e6 * t1:6.1f} us per call")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

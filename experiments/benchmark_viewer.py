@@ -24,12 +24,13 @@ is printed and recorded as a check, never asserted.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import statistics
 import time
 import warnings
 from pathlib import Path
+
+from experiments.report import study_parser
 
 
 def _timed(fn, repeats: int) -> tuple[float, object]:
@@ -121,10 +122,8 @@ def run(out_dir: str | None = None, quick: bool = False) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=None, help="folder for results.json")
-    parser.add_argument("--quick", action="store_true", help="20 s runs, 3 repeats")
-    args = parser.parse_args(argv)
+    args = study_parser("python -m experiments.benchmark_viewer", __doc__.splitlines()[0], out="optional",
+                        quick="20 s runs, 3 repeats", seed=None).parse_args(argv)
     run(args.out, args.quick)
     return 0
 

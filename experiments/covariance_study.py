@@ -41,14 +41,14 @@ the los_ekf does not.
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from experiments.results import Check, write_results
+from experiments.report import finish, study_parser
+from experiments.results import Check, Finding, verdicts, write_results
 from sensors.consistency import average_bounds, nees, position_rmse
 from sensors.tracking import kalman
 from sensors.tracking.converted import (
@@ -363,7 +363,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 20210907) -> dict[
         f"stress: recommended default ({RECOMMENDED}) ANEES (6-state, mean over the steps after 1 s) inside 95% bounds",
         a_rec, f"in [{lo6:.2f}, {hi6:.2f}]", "", bool(lo6 <= a_rec <= hi6),
     ))
-    checks.append(Check(
+    checks.append(Finding(   # a strict per-step statistic: its batch-to-batch spread is reported below
         f"stress: recommended default ({RECOMMENDED}) ANEES inside 95% bounds, fraction of steps after 1 s",
         stress[RECOMMENDED]["fraction_in_bounds6"], ">= 0.9", "fraction", stress[RECOMMENDED]["fraction_in_bounds6"] >= 0.9,
     ))
@@ -390,20 +390,14 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 20210907) -> dict[
     }
     write_results(out, "covariance_study", inputs, figures, checks)
     (out / "report.md").write_text(_report(cases, n_runs, checks, figures["stress/seed_sensitivity"]))
-    return {"inputs": inputs, "figures": figures, "checks": [c.as_dict() for c in checks]}
+    return {"inputs": inputs, "figures": figures, **verdicts(checks)}
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--quick", action="store_true", help="25 runs instead of 100")
-    p.add_argument("--seed", type=int, default=20210907)
-    a = p.parse_args(argv)
-    res = run(a.out, quick=a.quick, seed=a.seed)
-    for c in res["checks"]:
-        print(f"{'PASS' if c['passed'] else 'FAIL'}  {c['name']}: {c['value']} (target {c['target']})")
-    print(f"wrote {Path(a.out) / 'results.json'} and report.md")
+def main(argv: list[str] | None = None) -> int:
+    a = study_parser("python -m experiments.covariance_study", __doc__.splitlines()[0],
+                     quick="25 runs instead of 100", seed=20210907).parse_args(argv)
+    return finish(run(a.out, quick=a.quick, seed=a.seed), a.out)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -38,7 +38,7 @@ import numpy as np
 from experiments import thesis_tables as tt
 from experiments.range_study import run_with_trajectory  # noqa: F401  (the run function, by name below)
 from experiments.report import Report, plot_trajectories, study_main, write_csv
-from experiments.results import Check, write_results
+from experiments.results import Check, Finding, verdicts, write_results
 from sensors.devices.lidar import LidarConfig
 from uavsim.encounter.generators import angled
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
@@ -125,7 +125,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
               sum(r["airframe_collision"] for r in rows if r["fov_deg"] == 35.0 and r["lidar_timing"] == "thesis"),
               "== 0", "runs",
               not any(r["airframe_collision"] for r in rows if r["fov_deg"] == 35.0 and r["lidar_timing"] == "thesis")),
-        Check("3-D agrees with the thesis's R_s verdicts (thesis timing)",
+        Finding("3-D agrees with the thesis's R_s verdicts (thesis timing)",
               sum(r["airframe_rs_breached"] == r["thesis_rs_breached"] for r in agree), f"== {len(agree)}", "cases",
               all(r["airframe_rs_breached"] == r["thesis_rs_breached"] for r in agree)),
     ]
@@ -147,7 +147,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
             rep.image(f"trajectories_{v:g}mps_{tm}.png", f"trajectories {v:g} m/s {tm}")
     rep.checks(checks)
     rep.write(out)
-    return {"inputs": inputs, "figures": figures, "checks": [c.as_dict() for c in checks]}
+    return {"inputs": inputs, "figures": figures, **verdicts(checks)}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,7 +33,7 @@ import numpy as np
 from experiments import thesis_tables as tt
 from experiments.benchmark_planner import EncounterSpec, fly_encounter
 from experiments.report import Report, plot_series, plot_trajectories, study_main, write_csv
-from experiments.results import Check, write_results
+from experiments.results import Check, Finding, verdicts, write_results
 from uavsim.encounter.generators import head_on
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
 from uavsim.paths import scenarios_dir
@@ -138,13 +138,13 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     r10 = {r["speed_m_s"]: r for r in rows if r["range_m"] == 10.0}
     r120 = {r["speed_m_s"]: r for r in rows if r["range_m"] == 120.0}
     checks = [
-        Check("3-D: the 120 m radar (uSharp Patch) avoids R_s at 8 and 15 m/s (thesis 7.4 conclusion)",
+        Finding("3-D: the 120 m radar (uSharp Patch) avoids R_s at 8 and 15 m/s (thesis 7.4 conclusion)",
               sum(not r120[v]["airframe_rs_breached"] for v in SPEEDS_MPS), "== 2", "speeds",
               all(not r120[v]["airframe_rs_breached"] for v in SPEEDS_MPS)),
         Check("3-D: first detection of the 120 m radar within one scan of 120 m",
               min(r120[v]["airframe_first_detection_m"] for v in SPEEDS_MPS), ">= 110", "m",
               all(r120[v]["airframe_first_detection_m"] >= 110.0 for v in SPEEDS_MPS)),
-        Check("3-D agrees with the thesis at 10 m range (8 m/s breach, 15 m/s no breach)",
+        Finding("3-D agrees with the thesis at 10 m range (8 m/s breach, 15 m/s no breach)",
               sum(r10[v]["airframe_rs_breached"] == tt.SECTION_7_4["rs_breached_at_10m"][v] for v in SPEEDS_MPS),
               "== 2", "speeds",
               all(r10[v]["airframe_rs_breached"] == tt.SECTION_7_4["rs_breached_at_10m"][v] for v in SPEEDS_MPS)),
@@ -167,7 +167,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     rep.image("separation_vs_range.png", "separation against range")
     rep.checks(checks)
     rep.write(out)
-    return {"inputs": inputs, "figures": figures, "checks": [c.as_dict() for c in checks]}
+    return {"inputs": inputs, "figures": figures, **verdicts(checks)}
 
 
 def main(argv: list[str] | None = None) -> int:

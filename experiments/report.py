@@ -200,13 +200,17 @@ class Report:
         return self
 
     def checks(self, checks: Sequence[Check]) -> Report:
-        rows = [
-            {"check": c.name, "value": float(c.value), "target": c.target, "unit": c.unit, "passed": c.passed}
-            for c in checks
-        ]
+        """The checks (must hold) and the findings (compared with the thesis), in two tables side by side."""
+        rows = [{"check": c.name, "value": float(c.value), "target": c.target, "unit": c.unit, "passed": c.passed}
+                for c in checks if not c.finding]
+        found = [{"finding": c.name, "value": float(c.value), "thesis or target": c.target, "unit": c.unit,
+                  "agrees": c.passed} for c in checks if c.finding]
         if rows:
-            self.heading("Verdicts")
+            self.heading("Checks (must hold: a failure is a defect)")
             self.table(rows, ["check", "value", "target", "unit", "passed"])
+        if found:
+            self.heading("Findings (3-D results beside the thesis and the targets: agree or differ)")
+            self.table(found, ["finding", "value", "thesis or target", "unit", "agrees"])
         return self
 
     def text(self) -> str:
@@ -225,15 +229,46 @@ def study_main(run: Callable[..., dict], prog: str, description: str, argv: list
 
     Calls ``run(out, quick=, seed=, workers=)`` and prints ``show(result)`` (default: the checks) as JSON.
     """
-    import argparse
     import json
 
-    ap = argparse.ArgumentParser(prog=prog, description=description)
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=2)
-    args = ap.parse_args(argv)
+    args = study_parser(prog, description, workers=True).parse_args(argv)
     res = run(args.out, quick=args.quick, seed=args.seed, workers=args.workers)
-    print(json.dumps(show(res) if show else res["checks"], indent=2, default=str))
-    return 0
+    if show:
+        print(json.dumps(show(res), indent=2, default=str))
+    return finish(res, args.out)
+
+
+def study_parser(prog: str, description: str, *, out: str = "required", quick: str | None = "small sizes "
+                 "(seconds to minutes)", seed: int | None = 0, workers: bool = False):
+    """The command line every study and benchmark shares: ``--out DIR`` (``out`` "required", "optional" or
+    "none"), ``--quick`` (its help; None: no quick mode), ``--seed N`` (its default; None: no seed) and
+    ``--workers N``; a module adds its own options to the parser it returns."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog=prog, description=description)
+    if out != "none":
+        ap.add_argument("--out", required=out == "required", default=None, metavar="DIR",
+                        help="output folder (results.json, report.md, CSV and PNG files)")
+    if quick is not None:
+        ap.add_argument("--quick", action="store_true", help=quick)
+    if seed is not None:
+        ap.add_argument("--seed", type=int, default=seed, help=f"root seed (default {seed})")
+    if workers:
+        ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    return ap
+
+
+def finish(res: dict, out: str | Path | None = None) -> int:
+    """Print a study's checks (PASS / FAIL) and findings (agrees / differs); the exit status: 1 if a check
+    failed (a defect), else 0 (findings never fail)."""
+    for c in res.get("checks", []):
+        print(f"{'PASS' if c['passed'] else 'FAIL'}  {c['name']}: {format_value(c['value'])} {c['unit']} "
+              f"(target {c['target']})")
+    for f in res.get("findings", []):
+        print(f"{'agrees' if f['agrees'] else 'differs'}  {f['name']}: {format_value(f['value'])} {f['unit']} "
+              f"(thesis or target {f['target']})")
+    failed = [c for c in res.get("checks", []) if not c["passed"]]
+    where = f"; results in {Path(out) / 'results.json'}" if out else ""
+    print(f"{len(res.get('checks', [])) - len(failed)}/{len(res.get('checks', []))} checks passed, "
+          f"{sum(f['agrees'] for f in res.get('findings', []))}/{len(res.get('findings', []))} findings agree{where}")
+    return 1 if failed else 0

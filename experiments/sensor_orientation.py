@@ -51,7 +51,6 @@ delete the folder to fly again after changing the closed loop.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import enum
 import json
@@ -72,8 +71,8 @@ from experiments.optimize import (
     differential_evolution,
     genetic_algorithm,
 )
-from experiments.report import Report, plot_convergence, write_csv
-from experiments.results import Check, write_results
+from experiments.report import Report, finish, plot_convergence, study_parser, write_csv
+from experiments.results import Check, Finding, verdicts, write_results
 from uavsim.encounter.generators import RandomEncounterParams, random_encounters
 from uavsim.encounter.metrics import aggregate
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
@@ -368,11 +367,11 @@ def run_baselines(out_dir: str | Path, seed: int = 0, workers: int = 2,
     mixed = by[SensorSet.TWO_LASERS_ONE_RADAR.value]
     radars = by[SensorSet.TWO_RADARS.value]
     checks = [
-        Check("Table 8.3 order in 3-D: radar + two lasers at 69.2 deg has a lower fitness than one radar",
+        Finding("Table 8.3 order in 3-D: radar + two lasers at 69.2 deg has a lower fitness than one radar",
               mixed[2]["fitness_3d"], f"< {mixed[0]['fitness_3d']}", "", mixed[2]["fitness_3d"] < mixed[0]["fitness_3d"]),
-        Check("Table 8.1 order in 3-D: two radars at 34.6 deg beat one radar",
+        Finding("Table 8.1 order in 3-D: two radars at 34.6 deg beat one radar",
               radars[2]["fitness_3d"], f"< {radars[0]['fitness_3d']}", "", radars[2]["fitness_3d"] < radars[0]["fitness_3d"]),
-        Check("Table 8.3 in 3-D: two lasers alone have more close calls than one radar (thesis 62 % vs 22 %)",
+        Finding("Table 8.3 in 3-D: two lasers alone have more close calls than one radar (thesis 62 % vs 22 %)",
               mixed[1]["close_call_pct_3d"], f"> {mixed[0]['close_call_pct_3d']}", "%",
               mixed[1]["close_call_pct_3d"] > mixed[0]["close_call_pct_3d"]),
     ]
@@ -397,7 +396,7 @@ def run_baselines(out_dir: str | Path, seed: int = 0, workers: int = 2,
         rep.table(t["rows"], columns, headers, caption=f"Thesis Table {t['table']} beside the 3-D result")
     rep.checks(checks)
     rep.write(out)
-    return {"inputs": inputs, "figures": figures, "checks": [c.as_dict() for c in checks]}
+    return {"inputs": inputs, "figures": figures, **verdicts(checks)}
 
 
 def study_free(bank: EncounterBank, cfg: StudyConfig, seed: int) -> dict[str, Any]:
@@ -503,7 +502,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, sets: tuple[str
               "free": free, "run_fn": RUN_FN, "scenario_names": [s["name"] for s in scen]}
     write_results(out, "sensor_orientation", inputs, figures, checks)
     _write_tables_and_report(out, cfg, studies, free_result, checks, figures)
-    return {"inputs": inputs, "figures": figures, "checks": [c.as_dict() for c in checks]}
+    return {"inputs": inputs, "figures": figures, **verdicts(checks)}
 
 
 def _write_tables_and_report(out: Path, cfg: StudyConfig, studies: list[dict[str, Any]],
@@ -598,14 +597,11 @@ def measure_cost(out_dir: str | Path, seed: int = 0, workers: int = 2,
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.sensor_orientation", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True, help="output folder")
-    ap.add_argument("--quick", action="store_true", help="tiny sizes (seconds to minutes)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap = study_parser("python -m experiments.sensor_orientation", __doc__.splitlines()[0],
+                      quick="tiny sizes (seconds to minutes)", workers=True)
     ap.add_argument("--sets", default=",".join(k.value for k in SensorSet),
                     help="comma-separated sensor sets: " + ", ".join(k.value for k in SensorSet))
     ap.add_argument("--no-free", action="store_true", help="skip the free-angle GA vs DE comparison")
-    ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cost-only", action="store_true",
                     help="fly the full study's 50 scenarios once and print the projected cost of a full optimisation")
     ap.add_argument("--scenarios", type=int, default=None, help="number of random encounters (default 50)")
@@ -615,9 +611,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="fly every configuration of Tables 8.1-8.3 on the 50 scenarios, without optimising")
     args = ap.parse_args(argv)
     if args.baselines_only:
-        res = run_baselines(args.out, seed=args.seed, workers=args.workers)
-        print(json.dumps(res["checks"], indent=2))
-        return 0
+        return finish(run_baselines(args.out, seed=args.seed, workers=args.workers), args.out)
     if args.cost_only:
         doc = measure_cost(args.out, seed=args.seed, workers=args.workers)
         print(json.dumps({**doc, "projected_full_optimisation_min": doc["projected_full_optimisation_s"] / 60,
@@ -630,10 +624,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = StudyConfig(**{**base.__dict__, "workers": args.workers, **sizes})
     res = run(args.out, quick=args.quick, seed=args.seed, sets=tuple(s for s in args.sets.split(",") if s),
               free=not args.no_free, config=cfg)
-    failed = [c for c in res["checks"] if not c["passed"]]
-    print(json.dumps({"checks_failed": [c["name"] for c in failed],
-                      "projected_full_optimisation_min": res["figures"]["projected_full_optimisation_s"] / 60}, indent=2))
-    return 0
+    print(f"projected full optimisation: {res['figures']['projected_full_optimisation_s'] / 60:.1f} min")
+    return finish(res, args.out)
 
 
 if __name__ == "__main__":

@@ -30,7 +30,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # "one core": no BLAS threads in 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import dataclasses  # noqa: E402
 import math  # noqa: E402
 import time  # noqa: E402
@@ -39,8 +38,8 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from experiments.report import Report, pyplot, save_figure, write_csv  # noqa: E402
-from experiments.results import Check, write_results  # noqa: E402
+from experiments.report import Report, finish, pyplot, save_figure, study_parser, write_csv  # noqa: E402
+from experiments.results import Check, Finding, verdicts, write_results  # noqa: E402
 from sensors.shapes.fitting import FitConfig, OnlineShapeFitter  # noqa: E402
 from sensors.shapes.reconstruction import LidarReconstructor  # noqa: E402
 from sensors.shapes.scoring import score_shapes  # noqa: E402
@@ -224,9 +223,9 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0) -> dict[str, An
               ">= 0.95", "-", bool(np.mean(safe) >= 0.95)),
         Check("frontal, after a second view 30 deg apart: median IoU", float(np.median(iou_2nd)), ">= 0.9",
               "-", bool(np.median(iou_2nd) >= 0.9)),
-        Check("warm-started fit time, median", float(np.median(warm)), "<= 20", "ms",
+        Finding("warm-started fit time, median", float(np.median(warm)), "<= 20", "ms",
               bool(np.median(warm) <= 20.0)),
-        Check("warm-started fit time, 90th percentile", float(np.percentile(warm, 90)), "<= 50", "ms",
+        Finding("warm-started fit time, 90th percentile", float(np.percentile(warm, 90)), "<= 50", "ms",
               bool(np.percentile(warm, 90) <= 50.0)),
     ]
     cold = np.array([r["fit_time_cold_ms"] for r in rows])
@@ -273,19 +272,14 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0) -> dict[str, An
     rep.image(img1, "IoU distributions").image(img2, "oblique box cross-section").image(img3, "frontal cylinder")
     rep.checks(checks)
     rep.write(out)
-    return {"results_path": str(path), "figures": figures, "checks": [c.as_dict() for c in checks]}
+    return {"results_path": str(path), "figures": figures, **verdicts(checks)}
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", required=True, help="output folder")
-    ap.add_argument("--quick", action="store_true", help="6 trials per cell instead of 40")
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args(argv)
-    res = run(args.out, quick=args.quick, seed=args.seed)
-    for c in res["checks"]:
-        print(f"{'PASS' if c['passed'] else 'FAIL'}  {c['name']}: {c['value']} (target {c['target']} {c['unit']})")
+def main(argv: list[str] | None = None) -> int:
+    args = study_parser("python -m experiments.shape_fitting", __doc__.split("\n")[0],
+                        quick="6 trials per cell instead of 40").parse_args(argv)
+    return finish(run(args.out, quick=args.quick, seed=args.seed), args.out)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -26,13 +26,13 @@ and DIR/ground_tracks.png, DIR/bank.png, DIR/altitude.png.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 from pathlib import Path
 
 import numpy as np
 
+from experiments.report import finish, study_parser
 from experiments.results import Check, write_results
 from uavsim.flight.airframe import GRAVITY_MPS2, load_airframe
 from uavsim.flight.command import Command
@@ -240,16 +240,9 @@ def _plots(out: Path, series: dict[str, dict[str, np.ndarray]]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True, help="output folder")
-    ap.add_argument("--quick", action="store_true", help="shorter windows (same criteria)")
-    args = ap.parse_args(argv)
-    doc = run(args.out, quick=args.quick)
-    for c in doc["checks"]:
-        print(f"{'PASS' if c['passed'] else 'FAIL'}  {c['name']}: {c['value']:.4g} {c['unit']} (target {c['target']})")
-    n_ok = sum(c["passed"] for c in doc["checks"])
-    print(f"{n_ok}/{len(doc['checks'])} checks passed; results in {Path(args.out) / 'results.json'}")
-    return 0 if n_ok == len(doc["checks"]) else 1
+    args = study_parser("python -m experiments.trim_and_turn", __doc__.splitlines()[0],
+                        quick="shorter windows (same criteria)", seed=None).parse_args(argv)
+    return finish(run(args.out, quick=args.quick), args.out)
 
 
 if __name__ == "__main__":

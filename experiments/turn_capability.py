@@ -50,7 +50,7 @@ from typing import Any
 from experiments import thesis_tables as tt
 from experiments.benchmark_planner import EncounterSpec, fly_encounter
 from experiments.report import Report, plot_series, study_main, write_csv
-from experiments.results import Check, write_results
+from experiments.results import Check, Finding, verdicts, write_results
 from uavsim.encounter.generators import head_on
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
 from uavsim.paths import scenarios_dir
@@ -334,13 +334,13 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
               r.angular_velocity_deg_s) - r.roll_deg) for r in tt.TABLE_7_1), "<= 0.06", "deg",
               all(abs(tt.roll_from_turn_rate_deg(r.speed_m_s, r.angular_velocity_deg_s) - r.roll_deg) <= 0.06
                   for r in tt.TABLE_7_1)),
-        Check("3-D airframe avoids the head-on case within the flight core's bank limit at every speed",
+        Finding("3-D airframe avoids the head-on case within the flight core's bank limit at every speed",
               sum(1 for a in air if a.status != "not_avoidable"), f"== {len(air)}", "speeds",
               all(a.status != "not_avoidable" for a in air)),
         Check("3-D search bracketed to the tolerance at every speed",
               max((a.hi - a.lo) if a.status == "found" else 0.0 for a in air), f"<= {tol}", "deg",
               all(a.status in ("found", "below_range", "not_avoidable") for a in air)),
-        Check("3-D bank limit needed at or below the thesis's roll angle at every speed",
+        Finding("3-D bank limit needed at or below the thesis's roll angle at every speed",
               max((a.result_deg - thesis[a.speed_mps].roll_deg) for a in air if math.isfinite(a.result_deg)
                   and a.speed_mps in thesis) if any(math.isfinite(a.result_deg) for a in air) else math.nan,
               "<= 0", "deg",
@@ -363,7 +363,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
                 "bank limit (deg)", "3-D least separation to the surface (m)",
                 f"Head-on in 3-D: separation against bank limit (R_s breached below {SAFETY_MARGIN_M:g} m)")
     _report(out, rows, grid, checks, tol)
-    return {"inputs": inputs, "figures": figures, "checks": [c.as_dict() for c in checks]}
+    return {"inputs": inputs, "figures": figures, **verdicts(checks)}
 
 
 def _report(out: Path, rows: list[dict[str, Any]], grid: list[dict[str, Any]], checks: list[Check],
@@ -419,7 +419,7 @@ def _report(out: Path, rows: list[dict[str, Any]], grid: list[dict[str, Any]], c
 
 
 def main(argv: list[str] | None = None) -> int:
-    return study_main(run, "python -m experiments.turn_capability", __doc__.splitlines()[0], argv, show=lambda res: {"rows": res["figures"]["rows"], "checks": res["checks"]})
+    return study_main(run, "python -m experiments.turn_capability", __doc__.splitlines()[0], argv, show=lambda res: {"rows": res["figures"]["rows"]})
 
 
 if __name__ == "__main__":

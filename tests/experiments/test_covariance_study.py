@@ -3,6 +3,7 @@ import json
 import numpy as np
 
 from experiments import covariance_study as cs
+from experiments.results import all_verdicts
 
 
 def test_quick_study_writes_results_and_meets_nominal_checks(tmp_path):
@@ -30,7 +31,7 @@ def test_quick_study_writes_results_and_meets_nominal_checks(tmp_path):
     assert abs(fig["stress/los_ekf"]["anees_mean_after_1s"] / oracle["anees_mean_after_1s"] - 1) < 0.1
     assert fig["stress/los_ekf"]["rmse_x_m"] < oracle["rmse_x_m"]
     assert fig["stress/ekf"]["anees_mean_after_1s"] > 2 * oracle["anees_mean_after_1s"]
-    stress = {c["name"]: c for c in doc["checks"] if c["name"].startswith("stress")}
+    stress = {c["name"]: c for c in all_verdicts(doc) if c["name"].startswith("stress")}
     assert len(stress) == 2 and all(isinstance(c["passed"], bool) for c in stress.values())
     assert res["inputs"]["n_runs"] == 25
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from experiments.intervals import wilson
-from experiments.results import read_results
+from experiments.results import all_verdicts, read_results
 from experiments.shape_fitting import run
 
 pytestmark = pytest.mark.slow   # the fixture runs the whole --quick study (~20-60 s): CI's second step
@@ -42,7 +42,7 @@ def test_outputs_exist_and_have_the_results_shape(quick):
 
 def test_verdicts_are_recomputed_from_the_trials(quick):
     rows = _trials(quick)
-    checks = {c["name"]: c for c in read_results(quick)["checks"]}
+    checks = {c["name"]: c for c in all_verdicts(read_results(quick))}
     f = lambda r, k: float(r[k])  # noqa: E731
     obl07 = [f(r, "fit_iou") for r in rows if r["view"] == "oblique" and f(r, "sigma_m") == 0.07]
     fr = [r for r in rows if r["view"] == "frontal"]
@@ -69,7 +69,7 @@ def _names():
 @pytest.mark.parametrize("name", _names())
 def test_quick_verdicts(quick, name):
     """The acceptance verdicts on the quick run (6 trials per cell). Timing is not asserted (benchmarks print it)."""
-    check = {c["name"]: c for c in read_results(quick)["checks"]}[name]
+    check = {c["name"]: c for c in all_verdicts(read_results(quick))}[name]
     if name == FRONTAL:
         # 24 frontal trials in the quick run (one trial is 0.042 of the fraction): the quick run can only
         # show that its sample does not refute the 0.95 target, i.e. that the target lies below the upper

@@ -26,7 +26,7 @@ def test_results_json_has_the_documented_shape(tmp_path):
     path = write_results(tmp_path, "demo", {"seed": 3}, {"rmse_m": np.float64(0.5)},
                          [Check("rmse", 0.5, "<= 1", "m", True)])
     doc = read_results(tmp_path)
-    assert set(doc) == {"experiment", "provenance", "inputs", "figures", "checks"}
+    assert set(doc) == {"experiment", "provenance", "inputs", "figures", "checks", "findings"}
     assert doc["inputs"]["seed"] == 3 and "mujoco" in doc["inputs"]["versions"]
     import mujoco
 

@@ -9,13 +9,13 @@ import math
 import pytest
 
 from experiments import thesis_tables as tt
-from experiments.results import read_results
+from experiments.results import all_verdicts, read_results
 
 pytestmark = pytest.mark.slow
 
 
 def _checks(out):
-    return {c["name"]: c for c in read_results(out)["checks"]}
+    return {c["name"]: c for c in all_verdicts(read_results(out))}
 
 
 def test_turn_capability_quick(tmp_path):
@@ -103,7 +103,8 @@ def test_sensor_orientation_thesis_configurations_tiny(tmp_path):
     # the single forward radar is one configuration: the same 3-D numbers in Tables 8.1 and 8.3
     assert tables["8.1"][0]["fitness_3d"] == tables["8.3"][0]["fitness_3d"]
     assert res["figures"]["encounters_flown"] == 2 * 7  # 8 rows, the forward radar shared by 8.1 and 8.3
-    assert len(res["checks"]) == 3 and all(isinstance(c["passed"], bool) for c in res["checks"])
+    assert len(res["checks"]) + len(res["findings"]) == 3 and len(res["findings"]) == 3   # all three: Table order
+    assert all(isinstance(c["agrees"], bool) for c in res["findings"])
     report = (tmp_path / "report.md").read_text()
     for n in ("8.1", "8.2", "8.3"):
         assert f"Thesis Table {n} beside the 3-D result" in report

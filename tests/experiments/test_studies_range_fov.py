@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from experiments.results import read_results
+from experiments.results import all_verdicts, read_results
 
 pytestmark = pytest.mark.slow
 
@@ -19,7 +19,7 @@ def test_range_study_quick(tmp_path):
     doc = read_results(tmp_path)
     rows = {(r["speed_m_s"], r["range_m"]): r for r in doc["figures"]["rows"]}
     assert set(rows) == {(8.0, 10.0), (8.0, 120.0), (15.0, 10.0), (15.0, 120.0)}
-    checks = {c["name"]: c for c in doc["checks"]}
+    checks = {c["name"]: c for c in all_verdicts(doc)}
     assert checks["3-D: the 120 m radar (uSharp Patch) avoids R_s at 8 and 15 m/s (thesis 7.4 conclusion)"]["passed"]
     assert checks["3-D: first detection of the 120 m radar within one scan of 120 m"]["passed"]
     for v in (8.0, 15.0):
@@ -39,6 +39,8 @@ def test_fov_study_quick(tmp_path):
     assert set(rows) == {0.0, 30.0, 35.0}
     assert [r["thesis_rs_breached"] for r in doc["figures"]["rows"]] == [True, True, False]
     assert rows[0.0]["lidar_timing"] == "fixed laser"
-    assert len(doc["checks"]) == 2 and all(isinstance(c["passed"], bool) for c in doc["checks"])
+    assert len(doc["checks"]) == 1 and len(doc["findings"]) == 1   # the thesis comparison is a finding
+    assert all(isinstance(c["passed"], bool) for c in doc["checks"])
+    assert all(isinstance(f["agrees"], bool) for f in doc["findings"])
     assert "Thesis 7.5 verdicts beside the 3-D results" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "trajectories_8mps_thesis.png").read_bytes()[:4] == b"\x89PNG"
