@@ -59,7 +59,7 @@ class EncounterSpec:
         collision_radius_m, safety_radius_m: R_c, R_s [m].
         radar_range_m, radar_half_fov_deg: detection model [m, deg].
         planner_rate_hz, sim_dt_s, duration_s: loop rates and length.
-        bank_limit_deg, roll_rate_limit_degps: the aircraft's limits.
+        bank_max_deg, roll_rate_limit_degps: the aircraft's limits.
         static: the obstacle is a STATIC one (obstacle_speed_mps must then be 0).
         extra_obstacles: more moving obstacles, each ((x, y, z) at t = 0 [m], (vx, vy, vz) [m/s]),
             world frame, the own aircraft starting at (0, 0, 50); same zones.
@@ -79,7 +79,7 @@ class EncounterSpec:
     planner_rate_hz: float = 25.0
     sim_dt_s: float = 0.005
     duration_s: float = 30.0
-    bank_limit_deg: float = 45.0
+    bank_max_deg: float = 45.0
     roll_rate_limit_degps: float = 90.0
     static: bool = False
     extra_obstacles: tuple = ()
@@ -131,13 +131,13 @@ def fly_encounter(spec: EncounterSpec) -> EncounterResult:
     start = np.array([0.0, 0.0, z])
     meet = start + v_own * heading * t_meet + np.array([spec.lateral_offset_m, 0.0, 0.0])
     p_obs0 = meet - vo * t_meet
-    pm_cfg = PointMassConfig(bank_limit_deg=spec.bank_limit_deg, roll_rate_limit_degps=spec.roll_rate_limit_degps)
+    pm_cfg = PointMassConfig(bank_max_deg=spec.bank_max_deg, roll_rate_limit_degps=spec.roll_rate_limit_degps)
     pm = PointMass(start, 0.0, v_own, pm_cfg, climb_rate_mps=v_own * math.sin(gamma))
     path = GlobalPath(np.array([start + heading * 60.0 * v_own, start + heading * 120.0 * v_own]))
     cfg = AvoiderConfig(airspeed_mps=v_own)
-    cfg = AvoiderConfig(airspeed_mps=v_own, guidance=type(cfg.guidance)(bank_limit_deg=spec.bank_limit_deg))
+    cfg = AvoiderConfig(airspeed_mps=v_own, guidance=type(cfg.guidance)(bank_max_deg=spec.bank_max_deg))
     avoider = (StraightToGoalAvoider if spec.baseline else PotentialFieldAvoider)(path, cfg)
-    ra = action_radius(spec.safety_radius_m, v_own, math.radians(spec.bank_limit_deg),
+    ra = action_radius(spec.safety_radius_m, v_own, math.radians(spec.bank_max_deg),
                        math.radians(spec.roll_rate_limit_degps))
     zones = SafetyZones(spec.collision_radius_m, spec.safety_radius_m, ra, spec.radar_range_m)
     p0 = np.array([p_obs0] + [np.asarray(e[0], dtype=float) for e in spec.extra_obstacles])

@@ -85,7 +85,7 @@ def point_mass(speed_mps: float, range_m: float, bank_deg: float) -> dict[str, f
     res = fly_encounter(EncounterSpec(own_speed_mps=speed_mps, obstacle_speed_mps=OBSTACLE_SPEED_MPS,
                                       initial_range_m=START_RANGE_M, collision_radius_m=OBSTACLE_RADIUS_M,
                                       safety_radius_m=OBSTACLE_RADIUS_M + SAFETY_MARGIN_M, radar_range_m=range_m,
-                                      radar_half_fov_deg=25.0, bank_limit_deg=bank_deg, roll_rate_limit_degps=60.0,
+                                      radar_half_fov_deg=25.0, bank_max_deg=bank_deg, roll_rate_limit_degps=60.0,
                                       duration_s=t_c + 8.0))
     return {"min_separation_m": res.min_separation_m, "detected_at_range_m": res.detected_at_range_m}
 

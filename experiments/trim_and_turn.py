@@ -91,7 +91,7 @@ def run(out_dir: str | Path, quick: bool = False) -> dict:
         # start off the trim (5 m low, 2 m/s off the speed) so that the autopilot has to capture it
         v0 = V + 2.0 if V < 12.0 else V - 2.0
         sc = FlightScenario(airframe=AIRFRAME, initial_position_m=(0.0, 0.0, Z0 - 5.0), initial_airspeed_mps=v0,
-                            initial_course_deg=0.0, bank_limit_deg=45.0, roll_rate_limit_dps=ROLL_RATE_LIMIT_DPS,
+                            initial_course_deg=0.0, bank_max_deg=45.0, roll_rate_limit_dps=ROLL_RATE_LIMIT_DPS,
                             duration_s=settle_s + trim_window_s, seed=SEED,
                             commands=((0.0, Command(airspeed_mps=V, course_rad=0.0, altitude_m=Z0)),))
         a = _fly(sc, out, case)
@@ -115,7 +115,7 @@ def run(out_dir: str | Path, quick: bool = False) -> dict:
             case = f"turn_{V:g}_{phi_deg:g}"
             omega_c = GRAVITY_MPS2 * math.tan(math.radians(phi_deg)) / V
             sc = FlightScenario(airframe=AIRFRAME, initial_position_m=(0.0, 0.0, Z0), initial_airspeed_mps=V,
-                                bank_limit_deg=60.0, roll_rate_limit_dps=ROLL_RATE_LIMIT_DPS,
+                                bank_max_deg=60.0, roll_rate_limit_dps=ROLL_RATE_LIMIT_DPS,
                                 duration_s=settle_s + turn_window_s, seed=SEED,
                                 commands=((2.0, Command(airspeed_mps=V, turn_rate_radps=omega_c, altitude_m=Z0)),))
             a = _fly(sc, out, case)
@@ -148,7 +148,7 @@ def run(out_dir: str | Path, quick: bool = False) -> dict:
         for lim in COURSE_LIMITS_DEG:
             case = f"course_{V:g}_{lim:g}"
             sc = FlightScenario(airframe=AIRFRAME, initial_position_m=(0.0, 0.0, Z0), initial_airspeed_mps=V,
-                                bank_limit_deg=lim, roll_rate_limit_dps=ROLL_RATE_LIMIT_DPS,
+                                bank_max_deg=lim, roll_rate_limit_dps=ROLL_RATE_LIMIT_DPS,
                                 duration_s=course_duration_s, seed=SEED,
                                 commands=((2.0, Command(airspeed_mps=V, course_rad=math.radians(90.0), altitude_m=Z0)),))
             a = _fly(sc, out, case)
@@ -166,7 +166,7 @@ def run(out_dir: str | Path, quick: bool = False) -> dict:
                       rr_max <= ROLL_RATE_LIMIT_DPS + rr_tol),
                 Check(f"{case}: max |course error| over the last 5 s", c_err, "<= 3", "deg", c_err <= 3.0),
             ]
-            rows.append({"case": case, "airspeed_mps": V, "bank_limit_deg": lim, "max_bank_deg": bank_max,
+            rows.append({"case": case, "airspeed_mps": V, "bank_max_deg": lim, "max_bank_deg": bank_max,
                          "max_roll_rate_dps": rr_max, "final_course_err_deg": c_err,
                          "time_to_3deg_s": t_settle, "max_alt_err_m": float(np.max(np.abs(a["z_m"] - Z0))),
                          "max_abs_beta_deg": float(np.max(np.abs(a["beta_deg"])))})

@@ -184,7 +184,7 @@ def point_mass_separation(speed_mps: float, bank_deg: float) -> dict[str, float]
     res = fly_encounter(EncounterSpec(own_speed_mps=speed_mps, obstacle_speed_mps=speed_mps,
                                       initial_range_m=START_RANGE_M, collision_radius_m=OBSTACLE_RADIUS_M,
                                       safety_radius_m=OBSTACLE_RADIUS_M + SAFETY_MARGIN_M,
-                                      bank_limit_deg=bank_deg, roll_rate_limit_degps=ROLL_RATE_LIMIT_DPS,
+                                      bank_max_deg=bank_deg, roll_rate_limit_degps=ROLL_RATE_LIMIT_DPS,
                                       duration_s=t_c + 6.0))
     return {"min_separation_m": res.min_separation_m, "max_bank_deg": res.max_bank_deg}
 
@@ -270,7 +270,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     grid = []
     for (v, b), m in zip(grid_pts, flyer.fly(grid_pts)):
         pmr = point_mass_separation(v, b)
-        grid.append({"speed_m_s": v, "bank_limit_deg": b,
+        grid.append({"speed_m_s": v, "bank_max_deg": b,
                      "airframe_verdict": "collision" if m["collision"] else ("R_s breached" if m["close_call"] else "ok"),
                      "airframe_min_separation_m": m["min_separation_m"],
                      "pointmass_min_centre_distance_m": pmr["min_separation_m"],
@@ -282,8 +282,8 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     thesis = {float(r.speed_m_s): r for r in tt.TABLE_7_1}
     found = {a.speed_mps: a.result_deg for a in air}
     failures_above = sorted({(v, b) for (v, b), ok in probe_ok.items() if not ok} | {
-        (g["speed_m_s"], g["bank_limit_deg"]) for g in grid
-        if g["airframe_verdict"] != "ok" and g["bank_limit_deg"] > found[g["speed_m_s"]]})
+        (g["speed_m_s"], g["bank_max_deg"]) for g in grid
+        if g["airframe_verdict"] != "ok" and g["bank_max_deg"] > found[g["speed_m_s"]]})
     rows = []
     for p, a, ceiling in zip(pm, air, ceilings):
         v = p.speed_mps
@@ -358,7 +358,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
               "run_fn": RUN_FN}
     write_results(out, "turn_capability", inputs, figures, checks)
     plot_series(out / "separation_vs_bank.png",
-                {f"{v:g} m/s": ([g["bank_limit_deg"] for g in grid if g["speed_m_s"] == v],
+                {f"{v:g} m/s": ([g["bank_max_deg"] for g in grid if g["speed_m_s"] == v],
                                 [g["airframe_min_separation_m"] for g in grid if g["speed_m_s"] == v]) for v in speeds},
                 "bank limit (deg)", "3-D least separation to the surface (m)",
                 f"Head-on in 3-D: separation against bank limit (R_s breached below {SAFETY_MARGIN_M:g} m)")
@@ -390,7 +390,7 @@ def _report(out: Path, rows: list[dict[str, Any]], grid: list[dict[str, Any]], c
     rep.paragraph("Bisection assumes that a larger bank limit never hurts. The grid checks it: each cell is the "
                   "3-D verdict and least separation to the obstacle's surface (m) at that bank limit; the point-mass "
                   "verdict is beside it.")
-    rep.table(grid, ["speed_m_s", "bank_limit_deg", "airframe_verdict", "airframe_min_separation_m",
+    rep.table(grid, ["speed_m_s", "bank_max_deg", "airframe_verdict", "airframe_min_separation_m",
                      "pointmass_verdict", "pointmass_min_centre_distance_m"],
               ["V (m/s)", "bank limit (deg)", "3-D", "3-D least separation (m)", "point mass",
                "point-mass least centre distance (m)"], digits=2)

@@ -42,8 +42,8 @@ def finite_rows(owner: str, name: str, value, width: int = 3) -> np.ndarray:
 
 
 def finite_number(owner: str, name: str, value, *, minimum: float | None = None,
-                  strict: bool = False, maximum: float | None = None) -> float:
-    """``value`` as a finite float, optionally bounded below (``strict``: >) and above (<=)."""
+                  strict: bool = False, maximum: float | None = None, strict_max: bool = False) -> float:
+    """``value`` as a finite float, optionally bounded below (``strict``: >) and above (<=; ``strict_max``: <)."""
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -55,6 +55,6 @@ def finite_number(owner: str, name: str, value, *, minimum: float | None = None,
             raise ValueError(f"{owner}.{name} = {value!r}: must be > {minimum}")
         if not strict and not x >= minimum:
             raise ValueError(f"{owner}.{name} = {value!r}: must be >= {minimum}")
-    if maximum is not None and not x <= maximum:
-        raise ValueError(f"{owner}.{name} = {value!r}: must be <= {maximum}")
+    if maximum is not None and not (x < maximum if strict_max else x <= maximum):
+        raise ValueError(f"{owner}.{name} = {value!r}: must be {'<' if strict_max else '<='} {maximum}")
     return x

@@ -18,7 +18,7 @@ import numpy as np
 
 from planners._checks import finite_number, finite_vector
 from planners.zones import G_MPS2
-from uavsim.flight.command import Command
+from uavsim.flight.command import BANK_MAX_DEG_BOUND, Command
 
 
 @dataclass(frozen=True)
@@ -26,25 +26,25 @@ class GuidanceConfig:
     """Guidance constants.
 
     Attributes:
-        bank_limit_deg: bank limit of the aircraft [deg], in (0, 89].
+        bank_max_deg: bank limit of the aircraft [deg], in (0, 80) (uavsim.flight.command.BANK_MAX_DEG_BOUND).
         course_gain_per_s: K of the course loop [1/s].
         max_climb_rate_mps, max_descent_rate_mps: climb-rate limits [m/s], both > 0.
         min_speed_mps: floor on the speed used in the turn-rate bound [m/s].
     """
 
-    bank_limit_deg: float = 45.0
+    bank_max_deg: float = 45.0
     course_gain_per_s: float = 1.0
     max_climb_rate_mps: float = 3.0
     max_descent_rate_mps: float = 4.0
     min_speed_mps: float = 1.0
 
     def __post_init__(self) -> None:
-        finite_number("GuidanceConfig", "bank_limit_deg", self.bank_limit_deg, minimum=0.0, strict=True, maximum=89.0)
+        finite_number("GuidanceConfig", "bank_max_deg", self.bank_max_deg, minimum=0.0, strict=True, maximum=BANK_MAX_DEG_BOUND, strict_max=True)
         finite_number("GuidanceConfig", "course_gain_per_s", self.course_gain_per_s, minimum=0.0, strict=True)
         finite_number("GuidanceConfig", "max_climb_rate_mps", self.max_climb_rate_mps, minimum=0.0, strict=True)
         finite_number("GuidanceConfig", "max_descent_rate_mps", self.max_descent_rate_mps, minimum=0.0, strict=True)
         finite_number("GuidanceConfig", "min_speed_mps", self.min_speed_mps, minimum=0.0, strict=True)
-        object.__setattr__(self, "_g_tan_phi", G_MPS2 * math.tan(math.radians(self.bank_limit_deg)))
+        object.__setattr__(self, "_g_tan_phi", G_MPS2 * math.tan(math.radians(self.bank_max_deg)))
 
     def max_turn_rate_radps(self, speed_mps: float) -> float:
         """g tan(phi_max) / V [rad/s] at the given speed (floored at min_speed_mps)."""

@@ -26,7 +26,7 @@ import numpy as np
 from planners._checks import finite_number, finite_vector
 from planners.guidance import wrap_pi
 from planners.zones import G_MPS2
-from uavsim.flight.command import Command
+from uavsim.flight.command import BANK_MAX_DEG_BOUND, Command
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,7 @@ class PointMassConfig:
     """Point-mass limits and time constants.
 
     Attributes:
-        bank_limit_deg: |phi| <= this [deg].
+        bank_max_deg: |phi| <= this [deg].
         roll_rate_limit_degps: |dphi/dt| <= this [deg/s].
         roll_time_constant_s: bank lag to its command [s].
         climb_time_constant_s, airspeed_time_constant_s: first-order lags [s].
@@ -42,7 +42,7 @@ class PointMassConfig:
         course_gain_per_s, altitude_gain_per_s: gains for course / altitude commands [1/s].
     """
 
-    bank_limit_deg: float = 45.0
+    bank_max_deg: float = 45.0
     roll_rate_limit_degps: float = 90.0
     roll_time_constant_s: float = 0.2
     climb_time_constant_s: float = 0.5
@@ -53,7 +53,7 @@ class PointMassConfig:
     altitude_gain_per_s: float = 0.5
 
     def __post_init__(self) -> None:
-        finite_number("PointMassConfig", "bank_limit_deg", self.bank_limit_deg, minimum=0.0, strict=True, maximum=89.0)
+        finite_number("PointMassConfig", "bank_max_deg", self.bank_max_deg, minimum=0.0, strict=True, maximum=BANK_MAX_DEG_BOUND, strict_max=True)
         for name in ("roll_rate_limit_degps", "roll_time_constant_s", "climb_time_constant_s",
                      "airspeed_time_constant_s", "max_climb_rate_mps", "max_descent_rate_mps",
                      "course_gain_per_s", "altitude_gain_per_s"):
@@ -75,7 +75,7 @@ class PointMass:
             raise ValueError(f"PointMass.climb_rate_mps = {climb_rate_mps!r}: must be below airspeed_mps = {airspeed_mps!r} in magnitude")
         self.bank_rad = 0.0
         self.time_s = 0.0
-        self._phi_max = math.radians(config.bank_limit_deg)
+        self._phi_max = math.radians(config.bank_max_deg)
         self._p_max = math.radians(config.roll_rate_limit_degps)
 
     @property

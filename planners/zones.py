@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners._checks import finite_number
+from uavsim.flight.command import BANK_MAX_DEG_BOUND
 
 G_MPS2 = 9.80665
 
@@ -80,7 +81,7 @@ class ZonePolicy:
         own_radius_m: own aircraft's radius (half span) [m], added to the obstacle's bounding radius.
         reaction_time_s: sensing + planning latency the safety margin covers [s].
         min_margin_m: least R_s - R_c [m].
-        bank_limit_deg: bank limit of the own aircraft [deg].
+        bank_max_deg: bank limit of the own aircraft [deg].
         roll_rate_limit_degps: roll-rate limit of the own aircraft [deg/s].
         lead_factor: k_lead in R_a (>= 1).
         detection_radius_m: R_d, the sensors' range [m].
@@ -89,7 +90,7 @@ class ZonePolicy:
     own_radius_m: float = 1.0
     reaction_time_s: float = 0.1
     min_margin_m: float = 2.0
-    bank_limit_deg: float = 45.0
+    bank_max_deg: float = 45.0
     roll_rate_limit_degps: float = 90.0
     lead_factor: float = 1.0
     detection_radius_m: float = 120.0
@@ -98,7 +99,7 @@ class ZonePolicy:
         finite_number("ZonePolicy", "own_radius_m", self.own_radius_m, minimum=0.0)
         finite_number("ZonePolicy", "reaction_time_s", self.reaction_time_s, minimum=0.0)
         finite_number("ZonePolicy", "min_margin_m", self.min_margin_m, minimum=0.0)
-        finite_number("ZonePolicy", "bank_limit_deg", self.bank_limit_deg, minimum=0.0, strict=True, maximum=89.0)
+        finite_number("ZonePolicy", "bank_max_deg", self.bank_max_deg, minimum=0.0, strict=True, maximum=BANK_MAX_DEG_BOUND, strict_max=True)
         finite_number("ZonePolicy", "roll_rate_limit_degps", self.roll_rate_limit_degps, minimum=0.0, strict=True)
         finite_number("ZonePolicy", "lead_factor", self.lead_factor, minimum=1.0)
         finite_number("ZonePolicy", "detection_radius_m", self.detection_radius_m, minimum=0.0, strict=True)
@@ -125,7 +126,7 @@ class ZonePolicy:
                 if v == 0.0:
                     ra = rs + max(rs, 1e-3)
                 else:
-                    phi = math.radians(self.bank_limit_deg)
+                    phi = math.radians(self.bank_max_deg)
                     r = v * v / (G_MPS2 * math.tan(phi))
                     c = 1.0 - rs / r
                     t_turn = (r / v) * math.acos(c if c > -1.0 else -1.0)  # max(-1, c)
@@ -137,7 +138,7 @@ class ZonePolicy:
             raise ValueError(f"ZonePolicy.zones: v_own_mps = {v_own_mps!r}, v_obs_mps = {v_obs_mps!r}: must be finite")
         rc = collision_radius(bounding_radius_m, self.own_radius_m)
         rs = safety_radius(rc, float(np.linalg.norm(v_own - v_obs)), self.reaction_time_s, self.min_margin_m)
-        ra = action_radius(rs, float(np.linalg.norm(v_own)), math.radians(self.bank_limit_deg),
+        ra = action_radius(rs, float(np.linalg.norm(v_own)), math.radians(self.bank_max_deg),
                            math.radians(self.roll_rate_limit_degps), self.lead_factor)
         return SafetyZones(rc, rs, ra, self.detection_radius_m)
 
@@ -158,17 +159,18 @@ def safety_radius(collision_radius_m: float, relative_speed_mps: float, reaction
     return rc + max(mm, vr * tr)
 
 
-def turn_radius(speed_mps: float, bank_limit_rad: float) -> float:
+def turn_radius(speed_mps: float, bank_max_rad: float) -> float:
     """Coordinated-turn radius V^2 / (g tan phi) [m] (thesis eq. 7.1)."""
-    return speed_mps * speed_mps / (G_MPS2 * math.tan(bank_limit_rad))
+    return speed_mps * speed_mps / (G_MPS2 * math.tan(bank_max_rad))
 
 
-def action_radius(safety_radius_m: float, own_speed_mps: float, bank_limit_rad: float,
+def action_radius(safety_radius_m: float, own_speed_mps: float, bank_max_rad: float,
                   roll_rate_limit_radps: float, lead_factor: float = 1.0) -> float:
     """R_a = R_s + k_lead V (t_roll + t_turn) [m] for a bank-limited aircraft (module docstring)."""
     rs = finite_number("action_radius", "safety_radius_m", safety_radius_m, minimum=0.0)
     v = finite_number("action_radius", "own_speed_mps", own_speed_mps, minimum=0.0)
-    phi = finite_number("action_radius", "bank_limit_rad", bank_limit_rad, minimum=0.0, strict=True, maximum=math.radians(89.0))
+    phi = finite_number("action_radius", "bank_max_rad", bank_max_rad, minimum=0.0, strict=True, maximum=math.radians(BANK_MAX_DEG_BOUND),
+                       strict_max=True)
     p = finite_number("action_radius", "roll_rate_limit_radps", roll_rate_limit_radps, minimum=0.0, strict=True)
     k = finite_number("action_radius", "lead_factor", lead_factor, minimum=1.0)
     if v == 0.0:

@@ -70,7 +70,7 @@ def _demo(parser: argparse.ArgumentParser):
 
         sc = FlightScenario(
             initial_position_m=(0.0, 0.0, 100.0), initial_airspeed_mps=12.0, initial_course_deg=0.0,
-            bank_limit_deg=30.0, roll_rate_limit_dps=30.0, duration_s=args.duration,
+            bank_max_deg=30.0, roll_rate_limit_dps=30.0, duration_s=args.duration,
             commands=((5.0, Command(airspeed_mps=14.0, course_rad=math.radians(90.0), altitude_m=110.0)),))
         runner = Runner(sc)
         t0 = time.perf_counter()

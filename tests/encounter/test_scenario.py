@@ -56,7 +56,7 @@ def test_valid_scenario_builds_frozen_configs_validated_whenever_built():
     [
         ("obstacles[2].shape.a_m", "big", r"^obstacles\[2\]\.shape\.a_m = 'big': expected a number"),
         ("aircraft.airspeed_mps", -3.0, r"^aircraft\.airspeed_mps = -3\.0: must be > 0"),
-        ("aircraft.bank_max_deg", 89.0, r"^aircraft\.bank_max_deg = 89\.0: must be <= 79"),
+        ("aircraft.bank_max_deg", 89.0, r"^aircraft\.bank_max_deg = 89\.0: must be < 80"),
         ("seed", 1.5, r"^seed = 1\.5: expected an integer"),
         ("obstacles[0].shape.kind", "cone", r"^obstacles\[0\]\.shape\.kind = 'cone': must be one of"),
         ("obstacles[1].position_m", [1, 2], r"^obstacles\[1\]\.position_m = \[1, 2\]: expected a list of 3"),
@@ -198,7 +198,7 @@ def test_uavsim_schema_prints_the_json_schema_of_the_format(capsys, tmp_path):
     assert doc["$schema"].endswith("2020-12/schema") and doc["additionalProperties"] is False
     assert set(doc["required"]) == {"name", "seed", "duration_s", "waypoints"}
     aircraft = doc["$defs"]["AircraftConfig"]["properties"]
-    assert aircraft["bank_max_deg"]["maximum"] == 79.0 and aircraft["bank_max_deg"]["exclusiveMinimum"] == 0.0
+    assert aircraft["bank_max_deg"]["exclusiveMaximum"] == 80.0 and aircraft["bank_max_deg"]["exclusiveMinimum"] == 0.0
     assert doc["$defs"]["ShapeConfig"]["properties"]["kind"]["enum"] == ["sphere", "ellipsoid", "superellipsoid",
                                                                          "box", "cylinder"]
     for p in scenarios_dir().glob("*.toml"):   # every shipped file uses only keys the schema declares

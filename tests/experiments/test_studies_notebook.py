@@ -44,7 +44,7 @@ def test_sweep_notebook_tiny(tmp_path, monkeypatch):
                                      "WORKERS": 1, "RESULTS_FILE": str(tmp_path / "s.jsonl"),
                                      "FIGURE_DIR": str(tmp_path)})
     assert len(ns["records"]) == 2 and ns["summary"].executed == 2
-    assert {r["bank_limit_deg"] for r in ns["rows"]} == {30.0, 45.0}
+    assert {r["bank_max_deg"] for r in ns["rows"]} == {30.0, 45.0}
     assert all(r["verdict"] == "avoided" for r in ns["rows"])  # 3 s: the obstacle is still 225 m away
     assert ns["grid"].shape == (2, 1)
     for name in ("sweep_separation.png", "sweep_fitness.png"):

@@ -92,10 +92,10 @@ def test_malformed_file_and_unknown_airframe(tmp_path):
 
 @pytest.mark.parametrize("bank", [0.0, -10.0, 80.0, 95.0])
 def test_bank_limit_outside_0_80(bank):
-    with pytest.raises(ValueError, match=rf"FlightScenario\.bank_limit_deg = {bank!r}: must be in \(0, 80\) deg"):
-        FlightScenario(bank_limit_deg=bank)
-    with pytest.raises(ValueError, match=r"AutopilotConfig\.bank_limit_rad = .*: must be in \(0, 1\.396\) rad"):
-        AutopilotConfig(bank_limit_rad=math.radians(bank))
+    with pytest.raises(ValueError, match=rf"FlightScenario\.bank_max_deg = {bank!r}: must be in \(0, 80\) deg"):
+        FlightScenario(bank_max_deg=bank)
+    with pytest.raises(ValueError, match=r"AutopilotConfig\.bank_max_rad = .*: must be in \(0, 1\.396\) rad"):
+        AutopilotConfig(bank_max_rad=math.radians(bank))
 
 
 def test_speed_below_stall_and_above_full_throttle():
@@ -104,12 +104,12 @@ def test_speed_below_stall_and_above_full_throttle():
     assert lo == pytest.approx(af.stall_speed_mps() / math.sqrt(math.cos(math.radians(45.0))))
     assert 15.0 < hi < 30.0
     with pytest.raises(ValueError, match=r"FlightScenario\.initial_airspeed_mps = 5\.0: must be in \[6\.\d\d, "):
-        FlightScenario(initial_airspeed_mps=5.0, bank_limit_deg=45.0)
+        FlightScenario(initial_airspeed_mps=5.0, bank_max_deg=45.0)
     with pytest.raises(ValueError, match=r"FlightScenario\.commands\[0\]\.airspeed_mps = 4\.0: must be in"):
         FlightScenario(commands=((1.0, Command(airspeed_mps=4.0, course_rad=0.0, altitude_m=100.0)),))
     # a steep bank limit raises the lowest usable speed: 8 m/s cannot bank 75 deg
     with pytest.raises(ValueError, match=r"initial_airspeed_mps = 8\.0"):
-        FlightScenario(initial_airspeed_mps=8.0, bank_limit_deg=75.0)
+        FlightScenario(initial_airspeed_mps=8.0, bank_max_deg=75.0)
     with pytest.raises(ValueError, match=r"initial_airspeed_mps = 40\.0"):
         FlightScenario(initial_airspeed_mps=40.0)
 

@@ -78,7 +78,7 @@ def test_protections_keep_the_aircraft_out_of_stall():
     from uavsim.flight.flight_scenario import FlightScenario
     from uavsim.flight.runner import Runner
 
-    sc = FlightScenario(initial_airspeed_mps=17.0, duration_s=60.0, bank_limit_deg=30.0, commands=(
+    sc = FlightScenario(initial_airspeed_mps=17.0, duration_s=60.0, bank_max_deg=30.0, commands=(
         (1.0, Command(airspeed_mps=8.0, turn_rate_radps=0.3, climb_rate_mps=3.0)),
         (30.0, Command(airspeed_mps=9.0, course_rad=0.0, climb_rate_mps=-3.0))))
     log = Runner(sc).run()

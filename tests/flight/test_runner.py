@@ -74,7 +74,7 @@ def test_pose_at_interpolates_within_the_last_step():
 
 
 def test_planner_hook_steers_through_runner_command_and_pre_step_runs_every_step():
-    r = Runner(FlightScenario(duration_s=25.0, initial_airspeed_mps=12.0, bank_limit_deg=30.0))
+    r = Runner(FlightScenario(duration_s=25.0, initial_airspeed_mps=12.0, bank_max_deg=30.0))
     steps = []
     r.add_pre_step(lambda run: steps.append(run.n))
 

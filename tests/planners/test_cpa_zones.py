@@ -73,8 +73,8 @@ def test_detection_inside_action_zone_allowed():
 def test_zone_policy_validation():
     with pytest.raises(ValueError, match="ZonePolicy.lead_factor"):
         ZonePolicy(lead_factor=0.5)
-    with pytest.raises(ValueError, match="ZonePolicy.bank_limit_deg"):
-        ZonePolicy(bank_limit_deg=95.0)
+    with pytest.raises(ValueError, match="ZonePolicy.bank_max_deg"):
+        ZonePolicy(bank_max_deg=95.0)
 
 
 ZONES = SafetyZones(2.0, 4.0, 30.0, 120.0)

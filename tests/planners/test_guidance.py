@@ -21,7 +21,7 @@ def test_turn_direction_convention():
 @pytest.mark.parametrize("speed", [5.0, 8.0, 15.0, 25.0])
 @pytest.mark.parametrize("bank_deg", [20.0, 45.0, 60.0])
 def test_turn_rate_bounded_by_bank_limit(speed, bank_deg):
-    cfg = GuidanceConfig(bank_limit_deg=bank_deg, course_gain_per_s=10.0)
+    cfg = GuidanceConfig(bank_max_deg=bank_deg, course_gain_per_s=10.0)
     cmd = velocity_to_command([speed, 0, 0], [0, speed, 0], speed, cfg)  # 90 deg to the right
     bound = G_MPS2 * math.tan(math.radians(bank_deg)) / speed
     assert cmd.turn_rate_radps == pytest.approx(bound)
@@ -41,14 +41,14 @@ def test_guidance_bad_input():
         velocity_to_command([math.nan, 1, 0], [0, 1, 0], 10.0)
     with pytest.raises(ValueError, match="velocity_to_command.airspeed_mps"):
         velocity_to_command([0, 1, 0], [0, 1, 0], 0.0)
-    with pytest.raises(ValueError, match="GuidanceConfig.bank_limit_deg"):
-        GuidanceConfig(bank_limit_deg=90.0)
+    with pytest.raises(ValueError, match="GuidanceConfig.bank_max_deg"):
+        GuidanceConfig(bank_max_deg=90.0)
 
 
 def test_point_mass_steady_turn_matches_coordinated_turn():
     v, bank = 12.0, math.radians(30.0)
     omega = G_MPS2 * math.tan(bank) / v  # exactly the 30 deg turn rate
-    pm = PointMass([0, 0, 100.0], 0.0, v, PointMassConfig(bank_limit_deg=45.0))
+    pm = PointMass([0, 0, 100.0], 0.0, v, PointMassConfig(bank_max_deg=45.0))
     cmd = Command(airspeed_mps=v, turn_rate_radps=omega, climb_rate_mps=0.0)
     for _ in range(1200):  # 6 s = 30 roll time constants to settle
         pm.step(cmd, 0.005)
@@ -66,7 +66,7 @@ def test_point_mass_steady_turn_matches_coordinated_turn():
 
 
 def test_point_mass_limits():
-    cfg = PointMassConfig(bank_limit_deg=45.0, roll_rate_limit_degps=90.0, max_climb_rate_mps=3.0)
+    cfg = PointMassConfig(bank_max_deg=45.0, roll_rate_limit_degps=90.0, max_climb_rate_mps=3.0)
     pm = PointMass([0, 0, 0.0], 0.0, 15.0, cfg)
     cmd = Command(airspeed_mps=15.0, turn_rate_radps=5.0, climb_rate_mps=10.0)
     banks = []

@@ -70,7 +70,7 @@ def _command_ref(vd, vc, airspeed_mps, config):
         omega = 0.0
     else:
         err = wrap_pi(math.atan2(vd[0], vd[1]) - math.atan2(vc[0], vc[1]))
-        bound = 9.80665 * math.tan(math.radians(config.bank_limit_deg)) / max(speed, config.min_speed_mps)
+        bound = 9.80665 * math.tan(math.radians(config.bank_max_deg)) / max(speed, config.min_speed_mps)
         omega = min(bound, max(-bound, config.course_gain_per_s * err))
     climb = min(config.max_climb_rate_mps, max(-config.max_descent_rate_mps, float(vd[2])))
     return Command(airspeed_mps=float(airspeed_mps), turn_rate_radps=omega, climb_rate_mps=climb)
@@ -207,7 +207,7 @@ def test_cpa_rows_matches_vectorised_cpa():
 
 def test_attraction_and_command_match_numpy_reference():
     rng = np.random.default_rng(2)
-    g = GuidanceConfig(bank_limit_deg=40.0, course_gain_per_s=0.8)
+    g = GuidanceConfig(bank_max_deg=40.0, course_gain_per_s=0.8)
     for _ in range(300):
         p, pc, pn = rng.normal(0, 50, 3), rng.normal(0, 50, 3), rng.normal(0, 50, 3)
         if rng.random() < 0.2:
@@ -250,7 +250,7 @@ def test_repulsion_term_and_angle_match_vectorised_field():
 
 def test_zones_fast_path_matches_checked_formulas():
     rng = np.random.default_rng(4)
-    pol = ZonePolicy(own_radius_m=1.9, reaction_time_s=0.3, min_margin_m=2.0, bank_limit_deg=40.0,
+    pol = ZonePolicy(own_radius_m=1.9, reaction_time_s=0.3, min_margin_m=2.0, bank_max_deg=40.0,
                      roll_rate_limit_degps=60.0, lead_factor=1.2)
     for _ in range(300):
         b = float(rng.uniform(0, 10))
@@ -260,7 +260,7 @@ def test_zones_fast_path_matches_checked_formulas():
         z = pol.zones(b, vo, vb)
         rc = collision_radius(b, pol.own_radius_m)
         rs = safety_radius(rc, float(np.linalg.norm(vo - vb)), pol.reaction_time_s, pol.min_margin_m)
-        ra = action_radius(rs, float(np.linalg.norm(vo)), math.radians(pol.bank_limit_deg),
+        ra = action_radius(rs, float(np.linalg.norm(vo)), math.radians(pol.bank_max_deg),
                            math.radians(pol.roll_rate_limit_degps), pol.lead_factor)
         assert isinstance(z, SafetyZones)
         assert _close([z.collision_radius_m, z.safety_radius_m, z.action_radius_m], [rc, rs, ra])

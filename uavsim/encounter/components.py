@@ -126,7 +126,7 @@ def avoider_for(s: Scenario) -> Any:
         airspeed_mps=s.aircraft.airspeed_mps,
         field=FieldConfig(alpha_pf=p.alpha_pf, s_max_s_per_m=p.s_max_s_per_m, theta_cut_deg=p.theta_cut_deg,
                           path_capture_time_s=p.path_capture_time_s, hysteresis_frac=p.hysteresis_frac),
-        guidance=GuidanceConfig(bank_limit_deg=s.aircraft.bank_max_deg, course_gain_per_s=p.course_gain_per_s,
+        guidance=GuidanceConfig(bank_max_deg=s.aircraft.bank_max_deg, course_gain_per_s=p.course_gain_per_s,
                                 max_climb_rate_mps=p.max_climb_rate_mps, max_descent_rate_mps=p.max_descent_rate_mps),
         climb_threshold_mps=p.climb_threshold_mps,
         head_on_half_angle_deg=p.head_on_half_angle_deg,
@@ -138,13 +138,13 @@ def avoider_for(s: Scenario) -> Any:
 def zone_policy(s: Scenario) -> ZonePolicy:
     p = s.planner
     return ZonePolicy(own_radius_m=p.own_radius_m, reaction_time_s=p.reaction_time_s, min_margin_m=p.min_margin_m,
-                      bank_limit_deg=s.aircraft.bank_max_deg, roll_rate_limit_degps=s.aircraft.roll_rate_limit_dps,
+                      bank_max_deg=s.aircraft.bank_max_deg, roll_rate_limit_degps=s.aircraft.roll_rate_limit_dps,
                       lead_factor=p.lead_factor, detection_radius_m=p.detection_radius_m)
 
 
 # FlightScenario's field -> the scenario's, so that a refusal names what the user wrote
 _FLIGHT_FIELDS = {"FlightScenario.initial_airspeed_mps": "aircraft.airspeed_mps",
-                  "FlightScenario.bank_limit_deg": "aircraft.bank_max_deg",
+                  "FlightScenario.bank_max_deg": "aircraft.bank_max_deg",
                   "FlightScenario.roll_rate_limit_dps": "aircraft.roll_rate_limit_dps",
                   "FlightScenario.airframe": "aircraft.airframe",
                   "FlightScenario.physics_dt_s": "simulation.physics_dt_s",
@@ -169,7 +169,7 @@ def _flight_scenario(s: Scenario) -> FlightScenario:
     return FlightScenario(
         airframe=s.aircraft.airframe, initial_position_m=tuple(s.aircraft.start_position_m),
         initial_airspeed_mps=s.aircraft.airspeed_mps, initial_course_deg=math.degrees(initial_course_rad(s)),
-        bank_limit_deg=s.aircraft.bank_max_deg, roll_rate_limit_dps=s.aircraft.roll_rate_limit_dps,
+        bank_max_deg=s.aircraft.bank_max_deg, roll_rate_limit_dps=s.aircraft.roll_rate_limit_dps,
         wind_mps=tuple(s.aircraft.wind_mps), physics_dt_s=sim.physics_dt_s, control_rate_hz=sim.control_rate_hz,
         log_rate_hz=sim.log_rate_hz, duration_s=s.duration_s, seed=s.seed)
 

@@ -17,6 +17,8 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, Strict, model_validator
 
+from uavsim.flight.command import BANK_MAX_DEG_BOUND
+
 
 class ScenarioError(ValueError):
     """A scenario value that cannot be used; the message names its key path."""
@@ -30,13 +32,14 @@ Vec3 = tuple[Num, Num, Num]
 
 
 def F(default: Any = ..., *, lo: float | None = None, hi: float | None = None, lo_open: bool = False,
-      min_items: int | None = None, max_items: int | None = None, doc: str | None = None) -> Any:
-    """A field with its bounds: ``lo`` (exclusive with ``lo_open``), ``hi``, list lengths."""
+      hi_open: bool = False, min_items: int | None = None, max_items: int | None = None,
+      doc: str | None = None) -> Any:
+    """A field with its bounds: ``lo`` / ``hi`` (exclusive with ``lo_open`` / ``hi_open``), list lengths."""
     kw: dict[str, Any] = {}
     if lo is not None:
         kw["gt" if lo_open else "ge"] = lo
     if hi is not None:
-        kw["le"] = hi
+        kw["lt" if hi_open else "le"] = hi
     if min_items is not None:
         kw["min_length"] = min_items
     if max_items is not None:
@@ -142,7 +145,7 @@ class AircraftConfig(_Model):
 
     airframe: Str = F("aerosonde4")
     airspeed_mps: Num = F(15.0, lo=0.0, lo_open=True)
-    bank_max_deg: Num = F(45.0, lo=0.0, hi=79.0, lo_open=True)
+    bank_max_deg: Num = F(45.0, lo=0.0, hi=BANK_MAX_DEG_BOUND, lo_open=True, hi_open=True)
     roll_rate_limit_dps: Num = F(60.0, lo=0.0, hi=360.0, lo_open=True)
     wind_mps: Vec3 = F((0.0, 0.0, 0.0))
     start_position_m: Vec3 = F((0.0, 0.0, 100.0))

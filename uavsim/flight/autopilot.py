@@ -50,7 +50,7 @@ from dataclasses import dataclass
 from uavsim.flight.aerodynamics import effective_longitudinal, trim_point
 from uavsim.flight.airframe import GRAVITY_MPS2, Airframe
 from uavsim.flight.attitude import wrap_pi
-from uavsim.flight.command import Command
+from uavsim.flight.command import BANK_MAX_DEG_BOUND, Command
 from uavsim.flight.propulsion import max_thrust_n, throttle_for_thrust
 
 
@@ -89,11 +89,11 @@ class AircraftState:
 class AutopilotConfig:
     """Autopilot limits and loop gains (radians, seconds).
 
-    bank_limit_rad must be in (0, 80 deg); roll_rate_limit_radps in (0, 2 pi];
+    bank_max_rad must be in (0, 80 deg); roll_rate_limit_radps in (0, 2 pi];
     every gain > 0.  Defaults were tuned on aerosonde4 at 8-15 m/s.
     """
 
-    bank_limit_rad: float = math.radians(45.0)
+    bank_max_rad: float = math.radians(45.0)
     roll_rate_limit_radps: float = math.radians(30.0)
     course_gain_per_s: float = 1.0
     roll_gain_per_s: float = 5.0
@@ -115,8 +115,8 @@ class AutopilotConfig:
 
     def __post_init__(self) -> None:
         n = "AutopilotConfig"
-        if not (0.0 < self.bank_limit_rad < math.radians(80.0)):
-            raise ValueError(f"{n}.bank_limit_rad = {self.bank_limit_rad!r}: must be in (0, 1.396) rad, i.e. (0, 80) deg")
+        if not (0.0 < self.bank_max_rad < math.radians(BANK_MAX_DEG_BOUND)):
+            raise ValueError(f"{n}.bank_max_rad = {self.bank_max_rad!r}: must be in (0, 1.396) rad, i.e. (0, 80) deg")
         if not (0.0 < self.roll_rate_limit_radps <= 2 * math.pi):
             raise ValueError(f"{n}.roll_rate_limit_radps = {self.roll_rate_limit_radps!r}: must be in (0, 6.283] rad/s")
         if not (0.0 < self.alpha_max_fraction <= 1.0):
@@ -132,14 +132,14 @@ class AutopilotConfig:
                 raise ValueError(f"{n}.{fname} = {v!r}: must be a finite number > 0")
 
     @classmethod
-    def from_degrees(cls, bank_limit_deg: float, roll_rate_limit_dps: float, **kw) -> "AutopilotConfig":
-        return cls(bank_limit_rad=math.radians(bank_limit_deg),
+    def from_degrees(cls, bank_max_deg: float, roll_rate_limit_dps: float, **kw) -> "AutopilotConfig":
+        return cls(bank_max_rad=math.radians(bank_max_deg),
                    roll_rate_limit_radps=math.radians(roll_rate_limit_dps), **kw)
 
 
-def flyable_airspeed_band(airframe: Airframe, bank_limit_rad: float) -> tuple[float, float]:
+def flyable_airspeed_band(airframe: Airframe, bank_max_rad: float) -> tuple[float, float]:
     """(lowest, highest) airspeed [m/s]: stall at the bank limit's load factor; full-throttle level speed."""
-    lo = airframe.stall_speed_mps(1.0 / math.cos(bank_limit_rad))
+    lo = airframe.stall_speed_mps(1.0 / math.cos(bank_max_rad))
     a, b = lo, 80.0
     for _ in range(60):
         mid = 0.5 * (a + b)
@@ -200,7 +200,7 @@ class Autopilot:
         cyb, cydr = k["C_Y_beta"], k["C_Y_delta_r"]
         self._key = (af, cfg, dt)
         self._k = (
-            0.5 * af.rho_kgpm3, af.S_m2, 0.5 * af.b_m, 0.5 * af.c_m, cfg.bank_limit_rad, cfg.course_gain_per_s,
+            0.5 * af.rho_kgpm3, af.S_m2, 0.5 * af.b_m, 0.5 * af.c_m, cfg.bank_max_rad, cfg.course_gain_per_s,
             cfg.roll_rate_limit_radps, cfg.roll_rate_limit_radps * dt, 0.95 * cfg.roll_rate_limit_radps,
             cfg.roll_gain_per_s, cfg.roll_rate_feedback, k["C_ell_p"], k["C_ell_beta"], k["C_ell_r"],
             k["C_ell_delta_r"], k["C_ell_delta_a"], af.aileron_max_rad, cfg.roll_integral_per_s2,

@@ -13,6 +13,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+#: Every bank limit (``bank_max_deg`` wherever it is configured) lies in (0, BANK_MAX_DEG_BOUND) deg: beyond
+#: it the load factor 1/cos(phi) of a level turn exceeds 5.8 g.
+BANK_MAX_DEG_BOUND = 80.0
+
 
 @dataclass(frozen=True)
 class Command:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uavsim.flight.command import Command
+from uavsim.flight.command import BANK_MAX_DEG_BOUND, Command
 
 MAX_LOG_ROWS = 1e6   # the trajectory log is held in memory: 28 float64 columns, 224 MB at this size
 
@@ -24,7 +24,7 @@ class FlightScenario:
         initial_position_m: CG position at t = 0 (x east, y north, z up) [m].
         initial_airspeed_mps: trimmed airspeed at t = 0 [m/s].
         initial_course_deg: ground course at t = 0, clockwise from north [deg].
-        bank_limit_deg: autopilot bank limit, in (0, 80) [deg].
+        bank_max_deg: autopilot bank limit, in (0, 80) [deg].
         roll_rate_limit_dps: limit on the rate of the commanded bank, in (0, 360] [deg/s].
         wind_mps: constant wind (air velocity over ground, world frame) [m/s].
         physics_dt_s: MuJoCo time step [s].
@@ -41,7 +41,7 @@ class FlightScenario:
     initial_position_m: tuple[float, float, float] = (0.0, 0.0, 100.0)
     initial_airspeed_mps: float = 12.0
     initial_course_deg: float = 0.0
-    bank_limit_deg: float = 45.0
+    bank_max_deg: float = 45.0
     roll_rate_limit_dps: float = 30.0
     wind_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     physics_dt_s: float = 0.005
@@ -71,8 +71,8 @@ class FlightScenario:
                              f"{MAX_LOG_ROWS:.0e} rows, e.g. {MAX_LOG_ROWS / self.log_rate_hz:g} s at this log rate")
         if not math.isfinite(self.initial_course_deg):
             raise ValueError(f"{n}.initial_course_deg = {self.initial_course_deg!r}: must be finite")
-        if not (0.0 < self.bank_limit_deg < 80.0):
-            raise ValueError(f"{n}.bank_limit_deg = {self.bank_limit_deg!r}: must be in (0, 80) deg")
+        if not (0.0 < self.bank_max_deg < BANK_MAX_DEG_BOUND):
+            raise ValueError(f"{n}.bank_max_deg = {self.bank_max_deg!r}: must be in (0, {BANK_MAX_DEG_BOUND:g}) deg")
         if not (0.0 < self.roll_rate_limit_dps <= 360.0):
             raise ValueError(f"{n}.roll_rate_limit_dps = {self.roll_rate_limit_dps!r}: must be in (0, 360] deg/s")
         if not (1e-4 <= self.physics_dt_s <= 0.02):
@@ -111,12 +111,12 @@ class FlightScenario:
         from uavsim.flight.autopilot import flyable_airspeed_band
 
         af = load_airframe(self.airframe)
-        lo, hi = flyable_airspeed_band(af, math.radians(self.bank_limit_deg))
+        lo, hi = flyable_airspeed_band(af, math.radians(self.bank_max_deg))
         speeds = [("initial_airspeed_mps", self.initial_airspeed_mps)]
         speeds += [(f"commands[{i}].airspeed_mps", c.airspeed_mps) for i, (_, c) in enumerate(self.commands)]
         for fname, v in speeds:
             if not (lo <= v <= hi):
                 raise ValueError(
                     f"FlightScenario.{fname} = {v!r}: must be in [{lo:.2f}, {hi:.2f}] m/s for airframe "
-                    f"{self.airframe!r} (stall at the {self.bank_limit_deg} deg bank limit's load factor "
+                    f"{self.airframe!r} (stall at the {self.bank_max_deg} deg bank limit's load factor "
                     f"up to the full-throttle level speed)")

@@ -120,7 +120,7 @@ class Runner:
         self._dt = scenario.physics_dt_s
         self._ctrl_every = int(round(1.0 / (scenario.control_rate_hz * self._dt)))
         self._log_every = int(round(1.0 / (scenario.log_rate_hz * self._dt)))
-        cfg = autopilot_config or AutopilotConfig.from_degrees(scenario.bank_limit_deg, scenario.roll_rate_limit_dps)
+        cfg = autopilot_config or AutopilotConfig.from_degrees(scenario.bank_max_deg, scenario.roll_rate_limit_dps)
         self.autopilot = Autopilot(self.airframe, cfg, self._ctrl_every * self._dt)
         self._wind = tuple(float(w) for w in scenario.wind_mps)
         self._schedule = sorted(scenario.commands, key=lambda c: c[0])
