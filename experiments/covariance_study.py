@@ -349,8 +349,14 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 20210907) -> dict[
 
     nom, stress = cases["nominal"]["variants"], cases["stress"]["variants"]
     checks = []
+    lo_n, hi_n = cases["nominal"]["bounds6"]
     for v in MODELLED:
-        checks.append(Check(
+        a_v = nom[v]["anees_mean_after_1s"]
+        checks.append(Check(   # the mean over the steps: robust to the steps' correlation within one batch of runs
+            f"nominal {v}: ANEES (6-state, mean over the steps after 1 s) inside 95% bounds",
+            a_v, f"in [{lo_n:.2f}, {hi_n:.2f}]", "", bool(lo_n <= a_v <= hi_n),
+        ))
+        checks.append(Finding(   # strongly correlated from step to step: a statistic of the batch, reported
             f"nominal {v}: ANEES (6-state) inside 95% bounds, fraction of steps after 1 s",
             nom[v]["fraction_in_bounds6"], ">= 0.9", "fraction", nom[v]["fraction_in_bounds6"] >= 0.9,
         ))

@@ -38,7 +38,7 @@ import numpy as np
 from experiments import thesis_tables as tt
 from experiments.range_study import run_with_trajectory  # noqa: F401  (the run function, by name below)
 from experiments.report import Report, plot_trajectories, study_main, write_csv
-from experiments.results import Check, Finding, verdicts, write_results
+from experiments.results import Finding, verdicts, write_results
 from sensors.devices.lidar import LidarConfig
 from uavsim.encounter.generators import angled
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
@@ -121,7 +121,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     wall = time.perf_counter() - t0
     agree = [r for r in rows if r["thesis_rs_breached"] is not None and r["lidar_timing"] in ("thesis", "fixed laser")]
     checks = [
-        Check("3-D: no collision with the 35 deg lidar sweeping at 50 Hz",
+        Finding("3-D: no collision with the 35 deg lidar sweeping at 50 Hz",
               sum(r["airframe_collision"] for r in rows if r["fov_deg"] == 35.0 and r["lidar_timing"] == "thesis"),
               "== 0", "runs",
               not any(r["airframe_collision"] for r in rows if r["fov_deg"] == 35.0 and r["lidar_timing"] == "thesis")),

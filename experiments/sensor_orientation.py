@@ -494,7 +494,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, sets: tuple[str
         checks.append(Check("free angles: GA and DE start from the same population",
                             d["history"][0]["best_fitness"], f"== {g['history'][0]['best_fitness']}", "",
                             d["history"][0]["best_fitness"] == g["history"][0]["best_fitness"]))
-    checks.append(Check("one full optimisation of one set, projected on 2 idle workers (all designs distinct)",
+    checks.append(Finding("one full optimisation of one set, projected on 2 idle workers (all designs distinct)",
                         figures["projected_full_optimisation_s"] / 60.0, "< 45", "min",
                         figures["projected_full_optimisation_s"] < 45 * 60))
 

@@ -39,7 +39,7 @@ def test_fov_study_quick(tmp_path):
     assert set(rows) == {0.0, 30.0, 35.0}
     assert [r["thesis_rs_breached"] for r in doc["figures"]["rows"]] == [True, True, False]
     assert rows[0.0]["lidar_timing"] == "fixed laser"
-    assert len(doc["checks"]) == 1 and len(doc["findings"]) == 1   # the thesis comparison is a finding
+    assert len(doc["checks"]) == 0 and len(doc["findings"]) == 2   # the 3-D outcome and the thesis comparison
     assert all(isinstance(c["passed"], bool) for c in doc["checks"])
     assert all(isinstance(f["agrees"], bool) for f in doc["findings"])
     assert "Thesis 7.5 verdicts beside the 3-D results" in (tmp_path / "report.md").read_text()

@@ -15,7 +15,7 @@ from experiments.report import (
     plot_trajectories,
     write_csv,
 )
-from experiments.results import Check
+from experiments.results import Check, read_results
 
 
 def test_format_value():
@@ -66,3 +66,18 @@ def test_wilson_interval_matches_the_closed_form_and_its_limits():
     assert wilson(5, 10, 0.99)[1] - wilson(5, 10, 0.99)[0] > wilson(5, 10)[1] - wilson(5, 10)[0]
     with pytest.raises(ValueError, match="0 <= k <= n"):
         wilson(3, 2)
+
+
+def test_a_study_exits_1_on_a_failed_check_and_never_on_a_finding(tmp_path, capsys):
+    from experiments.report import finish
+    from experiments.results import Check, Finding, verdicts, write_results
+
+    ok = [Check("mass is positive", 4.0, "> 0", "kg", True), Finding("3-D agrees with Table 8.1", 0.0, "== 1", "", False)]
+    write_results(tmp_path, "demo", {"seed": 0}, {}, ok)
+    doc = read_results(tmp_path)
+    assert [c["name"] for c in doc["checks"]] == ["mass is positive"] and doc["findings"][0]["agrees"] is False
+    assert finish(verdicts(ok), tmp_path) == 0
+    out = capsys.readouterr().out
+    assert "PASS  mass is positive" in out and "differs  3-D agrees with Table 8.1" in out
+    assert finish(verdicts(ok + [Check("NEES inside its bounds", 9.0, "<= 7", "", False)])) == 1
+    assert "FAIL  NEES inside its bounds" in capsys.readouterr().out
