@@ -205,7 +205,6 @@ class TrackingConfig(_Model):
 
     tracker: Literal[TRACKERS] = F("los_ekf")
     fusion: Literal[FUSIONS] = F("central")
-    rate_hz: Num = F(100.0, lo=0.0, hi=1000.0, lo_open=True)
     gate_probability: Num = F(0.9999, lo=0.0, hi=1.0, lo_open=True)
     confirm_updates: Int = F(3, lo=1)
     max_coast_s: Num = F(5.0, lo=0.0, lo_open=True)
