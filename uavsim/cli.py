@@ -311,10 +311,17 @@ def configure_view(p: argparse.ArgumentParser):
 subcommand("view", VIEW_HELP)(configure_view)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line refusal (``uavsim run: argument --workers: 0: must be >= 1 (see --help)``)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="uavsim", description="Sense-and-avoid testbed for small fixed-wing UAVs")
+    parser = _Parser(prog="uavsim", description="Sense-and-avoid testbed for small fixed-wing UAVs")
     parser.add_argument("--debug", action="store_true", help="show the traceback of a refused input or a failure")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, help_text, configure in _SUBCOMMANDS:
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(_run=configure(p))
