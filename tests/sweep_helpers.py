@@ -1,4 +1,5 @@
-"""A cheap deterministic run function for the sweep tests (a seeded random walk); importable by spawned workers, which inherit the test folder on sys.path."""
+"""A cheap deterministic run function for the sweep tests (a seeded random walk); importable by spawned
+workers, which inherit the test folder on sys.path."""
 
 from __future__ import annotations
 

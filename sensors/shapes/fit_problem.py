@@ -1,4 +1,6 @@
-"""The least-squares problem of one superellipsoid fit (thesis eq. 4.40): distances of the returns to the surface (normal or along the beam), the silhouette and free-space terms, priors, cold starts, and one bounded solve (the compiled trf port)."""
+"""The least-squares problem of one superellipsoid fit (thesis eq. 4.40): distances of the returns to the
+surface (normal or along the beam), the silhouette and free-space terms, priors, cold starts, and one
+bounded solve (the compiled trf port)."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from sensors.shapes.fit_config import FitConfig, FitResult  # noqa: E402,F401
+from sensors.shapes.fit_config import FitConfig
 from sensors.shapes.fit_kernel import jacobian_exact, residuals_one
 from sensors.shapes.fit_solver import solve_trf
 from sensors.shapes.reconstruction import reconstruct_box

@@ -1,4 +1,6 @@
-"""Synthetic range returns of a superellipsoid (a lidar grid, regular in the gnomonic chart about the direction to the centre, with range noise along each beam) and random obstacles of the shape-fitting study, for tests and studies."""
+"""Synthetic range returns of a superellipsoid (a lidar grid, regular in the gnomonic chart about the
+direction to the centre, with range noise along each beam) and random obstacles of the shape-fitting
+study, for tests and studies."""
 
 from __future__ import annotations
 

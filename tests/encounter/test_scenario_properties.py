@@ -155,7 +155,7 @@ def test_a_value_of_the_wrong_type_is_refused_with_its_path(tmp_path_factory, da
     leaf = data.draw(st.sampled_from(LEAVES))
     value = data.draw(_wrong_type(leaf))
     bad = set_path(BASE, leaf.path, value)
-    _refused(bad, leaf.path)
+    assert leaf.path in _refused(bad, leaf.path)
     _refused_via_toml(tmp_path_factory, bad, leaf.path)
 
 
@@ -165,7 +165,7 @@ def test_a_value_out_of_range_is_refused_with_its_path(tmp_path_factory, data):
     leaf = data.draw(st.sampled_from(NUMERIC))
     value = data.draw(st.sampled_from(_out_of_range(leaf)))
     bad = set_path(BASE, leaf.path, value)
-    _refused(bad, leaf.path)
+    assert leaf.path in _refused(bad, leaf.path)
     _refused_via_toml(tmp_path_factory, bad, leaf.path)
 
 

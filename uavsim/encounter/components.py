@@ -1,4 +1,5 @@
-"""The pieces a scenario is built from: obstacle truths, sensor models, tracker filters, the avoider, the zone policy, the flight core's scenario, and the stage timer that profiles them."""
+"""The pieces a scenario is built from: obstacle truths, sensor models, tracker filters, the avoider, the
+zone policy, the flight core's scenario, and the stage timer that profiles them."""
 
 from __future__ import annotations
 
@@ -7,28 +8,28 @@ import math
 import time
 from typing import Any, Callable
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from planners.avoider import AvoiderConfig, PotentialFieldAvoider, StraightToGoalAvoider  # noqa: E402
-from planners.guidance import GuidanceConfig  # noqa: E402
-from planners.potential_field import FieldConfig  # noqa: E402
-from planners.waypoints import GlobalPath  # noqa: E402
-from planners.zones import ZonePolicy  # noqa: E402
-from sensors.detection import Detection, Frame  # noqa: E402
-from sensors.devices.mount import Mount  # noqa: E402
-from sensors.devices.presets import make_sensor, preset  # noqa: E402
-from sensors.tracking.converted import Conversion, ConvertedMeasurementFilter  # noqa: E402
-from sensors.tracking.ekf import SphericalEKF  # noqa: E402
-from sensors.tracking.kalman import CVKalmanFilter  # noqa: E402
-from uavsim.encounter.scenario import (  # noqa: E402
+from planners.avoider import AvoiderConfig, PotentialFieldAvoider, StraightToGoalAvoider
+from planners.guidance import GuidanceConfig
+from planners.potential_field import FieldConfig
+from planners.waypoints import GlobalPath
+from planners.zones import ZonePolicy
+from sensors.detection import Detection, Frame
+from sensors.devices.mount import Mount
+from sensors.devices.presets import make_sensor, preset
+from sensors.tracking.converted import Conversion, ConvertedMeasurementFilter
+from sensors.tracking.ekf import SphericalEKF
+from sensors.tracking.kalman import CVKalmanFilter
+from uavsim.encounter.scenario import (
     Scenario,
     ScenarioError,
     initial_course_rad,
 )
 from uavsim.flight.flight_scenario import FlightScenario
-from uavsim.flight.runner import Runner  # noqa: E402
+from uavsim.flight.runner import Runner
 from uavsim.world.assembly import World
-from uavsim.world.obstacles import Obstacle, Shape  # noqa: E402
+from uavsim.world.obstacles import Obstacle, Shape
 
 
 class StageTimer:

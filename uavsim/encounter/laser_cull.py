@@ -1,24 +1,12 @@
-"""Which single-ray lasers take the laser group's fast path, and what their rays can hit (the exact cull's geometry)."""
+"""Which single-ray lasers take the laser group's fast path, and what their rays can hit (the exact cull's
+geometry)."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from uavsim.encounter.components import (  # noqa: E402,F401
-    _FLIGHT_FIELDS,
-    _SHAPES,
-    StageTimer,
-    _flight_scenario,
-    avoider_for,
-    filter_factory,
-    flight_scenario,
-    obstacle_truths,
-    sensor_models,
-    zone_policy,
-)
-from uavsim.encounter.laser_kernel import CULL_EPS_M  # noqa: E402
-from uavsim.encounter.outputs import DETECTION_COLUMNS, TRACK_COLUMNS, EncounterResult, world_point, write_outputs  # noqa: E402,F401
-from uavsim.world.assembly import World  # noqa: E402
+from uavsim.encounter.laser_kernel import CULL_EPS_M
+from uavsim.world.assembly import World
 
 
 def is_simple_laser(sensor: Any) -> bool:

@@ -1,4 +1,5 @@
-"""An encounter's result and the files it writes: trajectory.csv, detections.csv, tracks.csv, metrics.json (with provenance, strict JSON)."""
+"""An encounter's result and the files it writes: trajectory.csv, detections.csv, tracks.csv, metrics.json
+(with provenance, strict JSON)."""
 
 from __future__ import annotations
 
@@ -8,28 +9,16 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from sensors.detection import Detection, Frame  # noqa: E402
-from uavsim.encounter.components import (  # noqa: E402,F401
-    _FLIGHT_FIELDS,
-    _SHAPES,
-    StageTimer,
-    _flight_scenario,
-    avoider_for,
-    filter_factory,
-    flight_scenario,
-    obstacle_truths,
-    sensor_models,
-    zone_policy,
-)
-from uavsim.encounter.metrics import RunMetrics  # noqa: E402
-from uavsim.encounter.scenario import (  # noqa: E402
+from sensors.detection import Detection, Frame
+from uavsim.encounter.metrics import RunMetrics
+from uavsim.encounter.scenario import (
     Scenario,
     config_hash,
     scenario_to_dict,
 )
-from uavsim.provenance import jsonable, provenance  # noqa: E402
+from uavsim.provenance import jsonable, provenance
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""Why a flight stops: the simulation diverged, or the aircraft hit the ground (each with the time, the quantity and its value)."""
+"""Why a flight stops: the simulation diverged, or the aircraft hit the ground (each with the time, the
+quantity and its value)."""
 
 from __future__ import annotations
 
