@@ -60,7 +60,7 @@ class GlobalPath:
     """Mandatory global waypoints (M, 3) [m] and the radius within which one counts as reached [m]."""
 
     waypoints_m: np.ndarray
-    acceptance_radius_m: float = 5.0
+    acceptance_radius_m: float = 10.0
 
     def __post_init__(self) -> None:
         wp = np.asarray(self.waypoints_m, dtype=float)

@@ -87,7 +87,7 @@ class ZonePolicy:
         detection_radius_m: R_d, the sensors' range [m].
     """
 
-    own_radius_m: float = 1.0
+    own_radius_m: float = 1.9   # half the span of the project's airframe (aerosonde4, 3.76 m)
     reaction_time_s: float = 0.1
     min_margin_m: float = 2.0
     bank_max_deg: float = 45.0

@@ -10,6 +10,7 @@ complete and check TOML files. Reading, writing and editing scenario data is ``u
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import typing
 from typing import Annotated, Any, Literal
@@ -17,6 +18,11 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, Strict, model_validator
 
+from planners.avoider import AvoiderConfig
+from planners.guidance import GuidanceConfig
+from planners.potential_field import FieldConfig
+from planners.waypoints import GlobalPath
+from planners.zones import ZonePolicy
 from uavsim.flight.command import BANK_MAX_DEG_BOUND
 
 
@@ -243,6 +249,13 @@ class ShapeFittingConfig(_Model):
 
 
 PLANNER_KINDS = ("potential_field", "none")
+# the planners' own defaults (the scenario declares no other)
+def _default(cls: type, name: str) -> Any:
+    return next(f.default for f in dataclasses.fields(cls) if f.name == name)
+
+
+_FIELD, _GUIDANCE, _ZONES = FieldConfig(), GuidanceConfig(), ZonePolicy()
+_PATH_ACCEPTANCE_M = _default(GlobalPath, "acceptance_radius_m")
 
 
 class PlannerConfig(_Model):
@@ -254,27 +267,28 @@ class PlannerConfig(_Model):
     hysteresis_frac), GuidanceConfig (course_gain_per_s, climb limits; the
     bank limit is ``aircraft.bank_max_deg``), ZonePolicy (own_radius_m,
     reaction_time_s, min_margin_m, lead_factor, detection_radius_m; the bank
-    and roll-rate limits are the aircraft's) and GlobalPath.acceptance_radius_m.
+    and roll-rate limits are the aircraft's) and GlobalPath.acceptance_radius_m. Every default is the
+    planners' own (declared once, there); the bounds are the schema's.
     """
 
     kind: Literal[PLANNER_KINDS] = F("potential_field")
     rate_hz: Num = F(20.0, lo=0.0, hi=200.0, lo_open=True)
-    alpha_pf: Num = F(0.7, lo=0.0, hi=1.0)
-    s_max_s_per_m: Num = F(0.4, lo=0.0, lo_open=True)
-    theta_cut_deg: Num = F(90.0, lo=0.0, hi=180.0, lo_open=True)
-    path_capture_time_s: Num = F(10.0, lo=0.0, lo_open=True)
-    hysteresis_frac: Num = F(0.25, lo=0.0)
-    course_gain_per_s: Num = F(1.0, lo=0.0, lo_open=True)
-    max_climb_rate_mps: Num = F(3.0, lo=0.0, lo_open=True)
-    max_descent_rate_mps: Num = F(4.0, lo=0.0, lo_open=True)
-    head_on_half_angle_deg: Num = F(15.0, lo=0.0, hi=90.0)
-    climb_threshold_mps: Num = F(0.5, lo=0.0)
-    own_radius_m: Num = F(1.9, lo=0.0)
-    reaction_time_s: Num = F(0.1, lo=0.0)
-    min_margin_m: Num = F(2.0, lo=0.0)
-    lead_factor: Num = F(1.0, lo=1.0)
-    detection_radius_m: Num = F(120.0, lo=0.0, lo_open=True)
-    acceptance_radius_m: Num = F(10.0, lo=0.0, lo_open=True)
+    alpha_pf: Num = F(_FIELD.alpha_pf, lo=0.0, hi=1.0)
+    s_max_s_per_m: Num = F(_FIELD.s_max_s_per_m, lo=0.0, lo_open=True)
+    theta_cut_deg: Num = F(_FIELD.theta_cut_deg, lo=0.0, hi=180.0, lo_open=True)
+    path_capture_time_s: Num = F(_FIELD.path_capture_time_s, lo=0.0, lo_open=True)
+    hysteresis_frac: Num = F(_FIELD.hysteresis_frac, lo=0.0)
+    course_gain_per_s: Num = F(_GUIDANCE.course_gain_per_s, lo=0.0, lo_open=True)
+    max_climb_rate_mps: Num = F(_GUIDANCE.max_climb_rate_mps, lo=0.0, lo_open=True)
+    max_descent_rate_mps: Num = F(_GUIDANCE.max_descent_rate_mps, lo=0.0, lo_open=True)
+    head_on_half_angle_deg: Num = F(_default(AvoiderConfig, "head_on_half_angle_deg"), lo=0.0, hi=90.0)
+    climb_threshold_mps: Num = F(_default(AvoiderConfig, "climb_threshold_mps"), lo=0.0)
+    own_radius_m: Num = F(_ZONES.own_radius_m, lo=0.0)
+    reaction_time_s: Num = F(_ZONES.reaction_time_s, lo=0.0)
+    min_margin_m: Num = F(_ZONES.min_margin_m, lo=0.0)
+    lead_factor: Num = F(_ZONES.lead_factor, lo=1.0)
+    detection_radius_m: Num = F(_ZONES.detection_radius_m, lo=0.0, lo_open=True)
+    acceptance_radius_m: Num = F(_PATH_ACCEPTANCE_M, lo=0.0, lo_open=True)
 
 
 class SimulationConfig(_Model):
