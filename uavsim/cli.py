@@ -154,24 +154,21 @@ def writable_file(path: str, option: str) -> Path:
     return p
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 1") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{v}: must be >= 1")
-    return v
+def _int_at_least(minimum: int) -> Callable[[str], int]:
+    """An argparse type: a whole number >= ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= {minimum}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"{v}: must be >= {minimum}")
+        return v
+
+    return parse
 
 
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 0") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{v}: must be >= 0")
-    return v
+_positive_int, _count = _int_at_least(1), _int_at_least(0)
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -84,14 +84,15 @@ def draw_frusta(vis, model, scene: ModelScene, frusta) -> None:
                               f.fov_v_deg, f.range_m, np.asarray(f.mount, dtype=float))
 
 
-def body_ids(model, names) -> list[int]:
+def body_ids(model, names, owner: str = "replay: recording body") -> list[int]:
+    """MuJoCo body ids of ``names``; ValueError ``"<owner> 'name' is not in the model"`` for a missing one."""
     import mujoco
 
     ids = []
     for n in names:
         b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)
         if b < 0:
-            raise ValueError(f"replay: recording body {n!r} is not in the model")
+            raise ValueError(f"{owner} {n!r} is not in the model")
         ids.append(b)
     return ids
 

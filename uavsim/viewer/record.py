@@ -336,12 +336,9 @@ class Recorder:
         if body_names is None:
             ids = list(model_scene(model).moving_body_ids)
         else:
-            ids = []
-            for n in body_names:
-                b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)
-                if b < 0:
-                    raise ValueError(f"Recorder.body_names: no body {n!r} in the model")
-                ids.append(b)
+            from .drawing import body_ids
+
+            ids = body_ids(model, body_names, "Recorder.body_names: body")
         self._ids = ids
         from .drawing import default_aircraft_body
 
