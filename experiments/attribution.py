@@ -2,6 +2,7 @@
 
     python -m experiments.attribution --out DIR [--quick] [--seed N] [--workers N] [--encounters N]
                                       [--planners potential_field,predictive,velocity_obstacle]
+                                      [--conditions perfect,cluttered_moderate]
 
 The encounters are the chapter-8 study's random imminent-collision set
 (``experiments.sensor_orientation.scenarios``: 15 m/s, 45 deg bank, 1-5
@@ -29,6 +30,12 @@ collision margin). A collision with ``sensors`` perception is then
 4. ``tracking``: the rest: it collides with the tracks, not with the truth
    from the same detections.
 
+With ``--conditions`` (``experiments.conditions``: imperfect or cluttered
+sensors with the score-confirming tracker, light or moderate turbulence) every
+flight is flown again under each condition and attributed the same way; the
+avoidability limit stays that of the truth in still air (the planners'
+manoeuvre family has no gusts in it).
+
 Every rate is given with its 95 % Wilson interval (``experiments.intervals``).
 Each flight is a run of ``uavsim.sweep`` keyed by its full config
 (``encounters.jsonl``): a rerun resumes, and serial = parallel bit for bit.
@@ -47,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from experiments import sensor_orientation as ch8
+from experiments.conditions import CONDITIONS, apply, condition, parse_conditions
 from experiments.intervals import wilson
 from experiments.report import finish, markdown_table, pyplot, save_figure, study_parser, write_csv
 from experiments.results import Check, Finding, write_results
@@ -88,19 +96,30 @@ def _flight(scenario: dict[str, Any], planner: str, sensors: str, mode: str) -> 
     return cfg
 
 
-def plan_runs(scenarios: list[dict[str, Any]], planners: tuple[str, ...]) -> tuple[list[RunSpec], list[RunSpec]]:
-    """(flights, avoidability runs) of the study, each labelled by encounter, planner, sensors, perception."""
+def plan_runs(scenarios: list[dict[str, Any]], planners: tuple[str, ...],
+              conditions: tuple[str, ...] = ("perfect",)) -> tuple[list[RunSpec], list[RunSpec]]:
+    """(flights, avoidability runs) of the study, each labelled by encounter, planner, sensors, perception
+    (and condition, for every condition but ``perfect``: its flights are the shipped study's)."""
     flights, avoid = [], []
     for j, sc in enumerate(scenarios):
         avoid.append(RunSpec(copy.deepcopy(sc), {"encounter": j}))
-        for planner in planners:
-            flights.append(RunSpec(_flight(sc, planner, "radar", "oracle"),
-                                   {"encounter": j, "planner": planner, "sensors": "oracle", "mode": "oracle"}))
-            for sensors in SENSOR_SETS:
-                for mode in ("sensors", "oracle_detected"):
-                    flights.append(RunSpec(_flight(sc, planner, sensors, mode),
-                                           {"encounter": j, "planner": planner, "sensors": sensors, "mode": mode}))
+    for cond in conditions:
+        tag = {} if cond == "perfect" else {"condition": cond}
+        for j, sc in enumerate(scenarios):
+            for planner in planners:
+                flights.append(RunSpec(apply(_flight(sc, planner, "radar", "oracle"), cond),
+                                       {"encounter": j, "planner": planner, "sensors": "oracle", "mode": "oracle", **tag}))
+                for sensors in SENSOR_SETS:
+                    for mode in ("sensors", "oracle_detected"):
+                        flights.append(RunSpec(apply(_flight(sc, planner, sensors, mode), cond),
+                                               {"encounter": j, "planner": planner, "sensors": sensors, "mode": mode,
+                                                **tag}))
     return flights, avoid
+
+
+def condition_of(run: RunSpec) -> str:
+    """The condition a flight of ``plan_runs`` is flown under."""
+    return run.label.get("condition", "perfect")
 
 
 def classify(sensed: dict[str, Any], oracle_detected: dict[str, Any], avoid: dict[str, Any]) -> str | None:
@@ -191,67 +210,120 @@ def _plot(path: Path, attribution: list[dict[str, Any]]) -> Path:
 
 
 def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 2, encounters: int | None = None,
-        planners: tuple[str, ...] = PLANNERS) -> dict[str, Any]:
+        planners: tuple[str, ...] = PLANNERS, conditions: tuple[str, ...] = ("perfect",)) -> dict[str, Any]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    conditions = tuple(dict.fromkeys(conditions))
+    for c in conditions:
+        condition(c)
     n = encounters if encounters is not None else (6 if quick else 200)
     base = ch8.QUICK if quick else ch8.StudyConfig()
     cfg = ch8.StudyConfig(n_scenarios=n, population_size=base.population_size, generations=base.generations,
                           duration_s=base.duration_s, time_to_cpa_max_s=base.time_to_cpa_max_s,
                           n_obstacles_max=base.n_obstacles_max, workers=workers)
     scenarios = ch8.scenarios(cfg, seed)
-    flights, avoid_runs = plan_runs(scenarios, planners)
+    flights, avoid_runs = plan_runs(scenarios, planners, conditions)
     backend = "process" if workers > 1 else "serial"
-    print(f"attribution: {n} encounters x {len(planners)} avoiders: {len(flights)} flights, "
-          f"{len(avoid_runs)} avoidability searches -> {out}")
+    print(f"attribution: {n} encounters x {len(planners)} avoiders x {len(conditions)} conditions: {len(flights)} "
+          f"flights, {len(avoid_runs)} avoidability searches -> {out}")
     run_sweep(avoid_runs, AVOID_FN, out / "avoidability.jsonl", backend=backend, workers=workers)
     run_sweep(flights, RUN_FN, out / "encounters.jsonl", backend=backend, workers=workers)
     avoid = [rec["result"] for rec in ordered_results(avoid_runs, out / "avoidability.jsonl")]
     flown = ordered_results(flights, out / "encounters.jsonl")
     if len(flown) != len(flights) or len(avoid) != len(avoid_runs):
         raise RuntimeError(f"attribution: runs missing from {out}")
-    figs = analyse(flights, flown, avoid, planners)
+    figs: dict[str, Any] = {"head_to_head": [], "attribution": []}
+    for cond in conditions:
+        sel = [(r, rec) for r, rec in zip(flights, flown) if condition_of(r) == cond]
+        part = analyse([r for r, _ in sel], [rec for _, rec in sel], avoid, planners)
+        for key in ("head_to_head", "attribution"):
+            figs[key] += [{"condition": cond, **row} for row in part[key]]
+    figs["conditions"] = list(conditions)
     figs["encounters"] = n
     figs["unavoidable_at_t0"] = _rate(sum(not a["avoidable"] for a in avoid), n)
     figs["latest_decision_s_median"] = float(np.nanmedian([a["latest_decision_s"] for a in avoid
                                                            if math.isfinite(a["latest_decision_s"])] or [math.nan]))
-    checks = []
-    for row in figs["attribution"]:
-        sensed = next(h for h in figs["head_to_head"] if h["planner"] == row["planner"]
-                      and h["sensors"] == row["sensors"] and h["mode"] == "sensors")
-        checks.append(Check(f"{row['planner']} with {row['sensors']}: every collision classified once",
-                            sum(row[f"n_{c}"] for c in CLASSES), f"= {sensed['collisions']} collisions", "",
-                            sum(row[f"n_{c}"] for c in CLASSES) == sensed["collisions"]))
-    heads = {(h["planner"], h["sensors"], h["mode"]): h for h in figs["head_to_head"]}
-    if "predictive" in planners:
-        o = heads[("predictive", "oracle", "oracle")]
-        checks.append(Finding("predictive with oracle perception: collision rate", 100 * o["collision_rate"],
-                              "<= 1 %", "%", o["collision_rate"] <= 0.01))
-        if "potential_field" in planners:
-            a, b = heads[("predictive", "radar", "sensors")], heads[("potential_field", "radar", "sensors")]
-            checks.append(Finding("one radar: predictive collisions vs potential_field's", a["collisions"],
-                                  f"< {b['collisions']}", "", a["collisions"] < b["collisions"]))
+    checks = _checks(figs, planners)
     write_csv(out / "head_to_head.csv", [{**h, "collision_ci": "", **{"ci_lo": h["collision_ci"][0],
                                                                         "ci_hi": h["collision_ci"][1]}}
                                          for h in figs["head_to_head"]])
     write_csv(out / "attribution.csv", figs["attribution"],
-              ["planner", "sensors", "runs", "collisions", *(f"n_{c}" for c in CLASSES)])
-    _plot(out / "attribution.png", figs["attribution"])
+              ["condition", "planner", "sensors", "runs", "collisions", *(f"n_{c}" for c in CLASSES)])
+    _plot(out / "attribution.png", [r for r in figs["attribution"] if r["condition"] == conditions[0]])
+    if len(conditions) > 1:
+        _plot_conditions(out / "attribution_conditions.png", figs["head_to_head"], conditions)
     _report(out, figs)
     write_results(out, "attribution", {"seed": seed, "quick": quick, "encounters": n, "planners": list(planners),
-                                       "sensor_sets": SENSOR_SETS}, figs, checks)
+                                       "conditions": list(conditions), "sensor_sets": SENSOR_SETS}, figs, checks)
     return {"figures": figs, "checks": [c.as_dict() for c in checks if not c.finding],
             "findings": [c.as_dict() for c in checks if c.finding]}
 
 
+def _checks(figs: dict[str, Any], planners: tuple[str, ...]) -> list[Check]:
+    """Every collision classified once (per condition); the issue's findings (perfect), and per other
+    condition the sensed collisions beside the perfect ones."""
+    checks = []
+    heads = {(h["condition"], h["planner"], h["sensors"], h["mode"]): h for h in figs["head_to_head"]}
+    for row in figs["attribution"]:
+        sensed = heads[(row["condition"], row["planner"], row["sensors"], "sensors")]
+        where = "" if row["condition"] == "perfect" else f" ({row['condition']})"
+        checks.append(Check(f"{row['planner']} with {row['sensors']}{where}: every collision classified once",
+                            sum(row[f"n_{c}"] for c in CLASSES), f"= {sensed['collisions']} collisions", "",
+                            sum(row[f"n_{c}"] for c in CLASSES) == sensed["collisions"]))
+    if "perfect" in figs["conditions"] and "predictive" in planners:
+        o = heads[("perfect", "predictive", "oracle", "oracle")]
+        checks.append(Finding("predictive with oracle perception: collision rate", 100 * o["collision_rate"],
+                              "<= 1 %", "%", o["collision_rate"] <= 0.01))
+        if "potential_field" in planners:
+            a, b = heads[("perfect", "predictive", "radar", "sensors")], heads[("perfect", "potential_field", "radar",
+                                                                                 "sensors")]
+            checks.append(Finding("one radar: predictive collisions vs potential_field's", a["collisions"],
+                                  f"< {b['collisions']}", "", a["collisions"] < b["collisions"]))
+    for cond in figs["conditions"]:
+        if cond == "perfect" or "perfect" not in figs["conditions"]:
+            continue
+        for planner in planners:
+            for sensors in SENSOR_SETS:
+                a, b = heads[(cond, planner, sensors, "sensors")], heads[("perfect", planner, sensors, "sensors")]
+                checks.append(Finding(f"{condition(cond).label}: {planner} with {sensors}, collisions within the "
+                                      "perfect case's 95 % interval", a["collisions"],
+                                      f"<= {math.floor(b['collision_ci'][1] * b['runs'])}", "",
+                                      a["collision_rate"] <= b["collision_ci"][1]))
+    return checks
+
+
+def _plot_conditions(path: Path, head: list[dict[str, Any]], conditions: tuple[str, ...]) -> Path:
+    """Sensed collision rates with their Wilson intervals, per avoider and sensor set, one bar per condition."""
+    plt = pyplot()
+    rows = [h for h in head if h["mode"] == "sensors"]
+    groups = list(dict.fromkeys((h["planner"], h["sensors"]) for h in rows))
+    fig, ax = plt.subplots(figsize=(8.5, 4.4))
+    width = 0.8 / len(conditions)
+    x = np.arange(len(groups))
+    for k, cond in enumerate(conditions):
+        sel = {(h["planner"], h["sensors"]): h for h in rows if h["condition"] == cond}
+        y = np.array([100 * sel[g]["collision_rate"] for g in groups])
+        lo = np.array([100 * sel[g]["collision_ci"][0] for g in groups])
+        hi = np.array([100 * sel[g]["collision_ci"][1] for g in groups])
+        ax.bar(x + (k - (len(conditions) - 1) / 2) * width, y, width, yerr=[y - lo, hi - y], capsize=2, label=cond)
+    ax.set_xticks(x, [f"{p}\n{s}" for p, s in groups], fontsize=7)
+    ax.set_ylabel("collisions [% of encounters], 95 % CI")
+    ax.set_title("Collisions with sensors, by sensing and air condition")
+    ax.legend(fontsize=7)
+    ax.grid(True, axis="y", alpha=0.3)
+    return save_figure(fig, path)
+
+
 def _report(out: Path, figs: dict[str, Any]) -> None:
-    head = [{"avoider": h["planner"], "perception": h["perception"], "collisions": f"{h['collisions']}/{h['runs']}",
+    multi = len(figs["conditions"]) > 1
+    cond = (lambda r: {"condition": r["condition"]}) if multi else (lambda r: {})  # noqa: E731
+    head = [{**cond(h), "avoider": h["planner"], "perception": h["perception"], "collisions": f"{h['collisions']}/{h['runs']}",
              "rate %": f"{_pct(h['collision_rate'])} [{_pct(h['collision_ci'][0])}, {_pct(h['collision_ci'][1])}]",
              "close calls %": f"{_pct(h['close_call_rate'])} [{_pct(h['close_call_ci'][0])}, "
                               f"{_pct(h['close_call_ci'][1])}]",
              "path dev. m": h["mean_path_deviation_m"], "return s": h["mean_time_to_return_s"]}
             for h in figs["head_to_head"]]
-    att = [{"avoider": r["planner"], "sensors": r["sensors"], "collisions": f"{r['collisions']}/{r['runs']}",
+    att = [{**cond(r), "avoider": r["planner"], "sensors": r["sensors"], "collisions": f"{r['collisions']}/{r['runs']}",
             **{c: f"{r[f'n_{c}']} [{_pct(r[f'n_{c}_ci'][0])}, {_pct(r[f'n_{c}_ci'][1])} %]" for c in CLASSES}}
            for r in figs["attribution"]]
     u = figs["unavoidable_at_t0"]
@@ -260,6 +332,9 @@ def _report(out: Path, figs: dict[str, Any]) -> None:
             f"workable decision {figs['latest_decision_s_median']:.2f} s after the start.\n\n## Head to head "
             f"(95 % Wilson intervals)\n\n{markdown_table(head)}\n\n## Collisions with sensors, by cause\n\n"
             f"{markdown_table(att)}\n\n![attribution](attribution.png)\n")
+    if multi:
+        text += ("\n## By condition\n\n" + "\n".join(f"- `{c}`: {condition(c).label}" for c in figs["conditions"])
+                 + "\n\n![collisions by condition](attribution_conditions.png)\n")
     (out / "report.md").write_text(text)
 
 
@@ -268,8 +343,11 @@ def main(argv: list[str] | None = None) -> int:
                      quick="6 encounters, short flights", workers=True)
     p.add_argument("--encounters", type=int, default=None, help="encounter count (default 200; quick 6)")
     p.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated [planner] kinds")
+    p.add_argument("--conditions", type=parse_conditions, default=("perfect",),
+                   help=f"comma-separated sensing/air conditions, of {', '.join(CONDITIONS)} (default perfect)")
     a = p.parse_args(argv)
-    res = run(a.out, a.quick, a.seed, a.workers, a.encounters, tuple(x for x in a.planners.split(",") if x))
+    res = run(a.out, a.quick, a.seed, a.workers, a.encounters, tuple(x for x in a.planners.split(",") if x),
+              a.conditions)
     return finish(res, a.out)
 
 

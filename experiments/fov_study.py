@@ -36,7 +36,16 @@ from typing import Any
 import numpy as np
 
 from experiments import thesis_tables as tt
+from experiments.condition_cells import (
+    condition_findings,
+    condition_report,
+    condition_rows,
+    condition_runs,
+    flat,
+    plot_rates,
+)
 from experiments.range_study import (
+    metrics_per_cell,
     rates_per_cell,
     run_with_trajectory,  # noqa: F401  (the run function, by name below)
 )
@@ -86,14 +95,19 @@ def angled_config(speed_mps: float, fov_deg: float, timing: str, seed: int = 0) 
 
 
 def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 2,
-        encounters: int = 1) -> dict[str, Any]:
+        encounters: int = 1, conditions: tuple[str, ...] = ("perfect",)) -> dict[str, Any]:
     """Run the study; write results.json, fov_study.csv, trajectory PNGs and report.md.
 
     ``encounters``: seeded encounters per (speed, FOV, timing) cell (seeds seed .. seed + encounters - 1);
     the rows give the first one's details and the cell's collision and R_s breach rates with 95 % Wilson
-    intervals (``range_study.rates_per_cell``)."""
+    intervals (``range_study.rates_per_cell``). ``conditions`` (``experiments.conditions``): every cell is
+    also flown ``encounters`` times under each other condition, written to fov_conditions.csv and
+    fov_conditions_<timing>.png; the thesis's findings use the perfect runs."""
     if not (isinstance(encounters, int) and encounters >= 1):
         raise ValueError(f"fov_study.encounters = {encounters!r}: must be an integer >= 1")
+    conditions = tuple(conditions)
+    if "perfect" not in conditions:
+        conditions = ("perfect",) + conditions
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     timings = ("thesis",) if quick else TIMINGS
@@ -103,10 +117,21 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     runs = [RunSpec(angled_config(v, f, tm, seed), {"speed_mps": v, "fov_deg": f, "timing": tm}) for v, f, tm in specs]
     extra = [RunSpec(angled_config(v, f, tm, seed + k), {"speed_mps": v, "fov_deg": f, "timing": tm, "k": k})
              for v, f, tm in specs for k in range(1, encounters)]
-    summary = run_sweep(runs + extra, RUN_FN, out / "encounters.jsonl",
-                        backend="process" if workers > 1 else "serial", workers=workers, progress=False)
+    keys = ("speed_mps", "fov_deg", "timing")
+    cond = condition_runs(specs, angled_config, keys, conditions, encounters, seed)
+    summary = run_sweep(runs + extra + cond, RUN_FN, out / "encounters.jsonl",
+                        backend="process" if workers > 1 else "serial", workers=workers, progress=len(cond) > 0)
     recs = ordered_results(runs, out / "encounters.jsonl")
-    cell_rates = rates_per_cell(specs, recs, extra, ordered_results(extra, out / "encounters.jsonl"), encounters)
+    extra_recs = ordered_results(extra, out / "encounters.jsonl")
+    cell_rates = rates_per_cell(specs, recs, extra, extra_recs, encounters)
+    cond_rows = condition_rows(specs, keys, metrics_per_cell(specs, recs, extra, extra_recs), cond,
+                               ordered_results(cond, out / "encounters.jsonl"), conditions)
+    write_csv(out / "fov_conditions.csv", flat(cond_rows))
+    if len(conditions) > 1:
+        for tm in timings:
+            plot_rates(out / f"fov_conditions_{tm}.png", [r for r in cond_rows if r["timing"] == tm or r["fov_deg"] == 0],
+                       "fov_deg", "speed_mps", "lidar horizontal FOV (deg; 0 = fixed laser)",
+                       f"R_s breaches against FOV by condition, lidar timing '{tm}' ({encounters} encounters per point)")
     rows = []
     for (v, f, tm), rec in zip(specs, recs):
         m = rec["result"]["metrics"]
@@ -143,8 +168,11 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
               sum(r["airframe_rs_breached"] == r["thesis_rs_breached"] for r in agree), f"== {len(agree)}", "cases",
               all(r["airframe_rs_breached"] == r["thesis_rs_breached"] for r in agree)),
     ]
-    figures = {"rows": rows, "encounters_flown": summary.executed, "wall_s": wall}
-    inputs = {"seed": seed, "quick": quick, "theta_deg": THETA_DEG, "speeds_m_s": list(speeds),
+    checks += condition_findings([r for r in cond_rows if r["timing"] == "thesis"], "fov_deg", 35.0,
+                                 "the 35 deg lidar sweeping at 50 Hz")
+    figures = {"rows": rows, "condition_rows": cond_rows, "encounters_flown": summary.executed, "wall_s": wall}
+    inputs = {"seed": seed, "quick": quick, "encounters": encounters, "conditions": list(conditions),
+              "theta_deg": THETA_DEG, "speeds_m_s": list(speeds),
               "fovs_deg": list(FOVS_DEG), "timings": list(timings), "run_fn": RUN_FN}
     write_results(out, "fov_study", inputs, figures, checks)
     rep = Report("Lidar field of view (thesis 7.5, Figs 7.6-7.7) in 3-D")
@@ -159,13 +187,18 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     for v in speeds:
         for tm in timings:
             rep.image(f"trajectories_{v:g}mps_{tm}.png", f"trajectories {v:g} m/s {tm}")
+    if len(conditions) > 1:
+        condition_report(rep, cond_rows, "fov_deg", "FOV (deg)", f"fov_conditions_{timings[0]}.png")
+        for tm in timings[1:]:
+            rep.image(f"fov_conditions_{tm}.png", f"R_s breaches by condition, timing {tm}")
     rep.checks(checks)
     rep.write(out)
     return {"inputs": inputs, "figures": figures, **verdicts(checks)}
 
 
 def main(argv: list[str] | None = None) -> int:
-    return study_main(run, "python -m experiments.fov_study", __doc__.splitlines()[0], argv, encounters=True)
+    return study_main(run, "python -m experiments.fov_study", __doc__.splitlines()[0], argv, encounters=True,
+                      conditions=True)
 
 
 if __name__ == "__main__":

@@ -32,6 +32,14 @@ import numpy as np
 
 from experiments import thesis_tables as tt
 from experiments.benchmark_planner import EncounterSpec, fly_encounter
+from experiments.condition_cells import (
+    condition_findings,
+    condition_report,
+    condition_rows,
+    condition_runs,
+    flat,
+    plot_rates,
+)
 from experiments.intervals import wilson
 from experiments.report import Report, plot_series, plot_trajectories, study_main, write_csv
 from experiments.results import Check, Finding, verdicts, write_results
@@ -91,30 +99,41 @@ def point_mass(speed_mps: float, range_m: float, bank_deg: float) -> dict[str, f
     return {"min_separation_m": res.min_separation_m, "detected_at_range_m": res.detected_at_range_m}
 
 
+def metrics_per_cell(specs: list, recs: list, extra: list, extra_recs: list) -> dict[tuple, list]:
+    """Per cell (the spec tuple): the metrics of its seeded runs (the first is ``recs``' record, the
+    others ``extra``'s)."""
+    return {tuple(spec): [rec["result"]["metrics"]] + [e["result"]["metrics"] for x, e in zip(extra, extra_recs)
+                                                       if tuple(v for k, v in x.label.items() if k != "k") == tuple(spec)]
+            for spec, rec in zip(specs, recs)}
+
+
 def rates_per_cell(specs: list, recs: list, extra: list, extra_recs: list, encounters: int) -> dict:
     """Per cell (the spec tuple): collisions and R_s breaches over its ``encounters`` seeded runs, with
     95 % Wilson intervals (the first run is ``recs``' record, the others ``extra``'s)."""
     out = {}
-    for spec, rec in zip(specs, recs):
-        ms = [rec["result"]["metrics"]] + [e["result"]["metrics"] for x, e in zip(extra, extra_recs)
-                                           if tuple(v for k, v in x.label.items() if k != "k") == tuple(spec)]
+    for spec, ms in metrics_per_cell(specs, recs, extra, extra_recs).items():
         col = sum(bool(m["collision"]) for m in ms)
         rs = sum(bool(m["collision"] or m["close_call"]) for m in ms)
-        out[tuple(spec)] = {"encounters": len(ms), "collision_rate": col / len(ms),
-                            "collision_ci": list(wilson(col, len(ms))), "rs_breach_rate": rs / len(ms),
-                            "rs_breach_ci": list(wilson(rs, len(ms)))}
+        out[spec] = {"encounters": len(ms), "collision_rate": col / len(ms),
+                     "collision_ci": list(wilson(col, len(ms))), "rs_breach_rate": rs / len(ms),
+                     "rs_breach_ci": list(wilson(rs, len(ms)))}
     return out
 
 
 def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 2,
-        encounters: int = 1) -> dict[str, Any]:
+        encounters: int = 1, conditions: tuple[str, ...] = ("perfect",)) -> dict[str, Any]:
     """Run the study; write results.json, range_study.csv, trajectory PNGs and report.md.
 
     ``encounters``: seeded encounters per (speed, range) cell (seeds seed .. seed + encounters - 1, the
     noise draws differing); the rows give the first one's details and the cell's collision and R_s
-    breach rates with 95 % Wilson intervals."""
+    breach rates with 95 % Wilson intervals. ``conditions`` (``experiments.conditions``): every cell is
+    also flown ``encounters`` times under each other condition (imperfect sensors, turbulence), written
+    to range_conditions.csv and range_conditions.png; the thesis's checks use the perfect runs."""
     if not (isinstance(encounters, int) and encounters >= 1):
         raise ValueError(f"range_study.encounters = {encounters!r}: must be an integer >= 1")
+    conditions = tuple(conditions)
+    if "perfect" not in conditions:
+        conditions = ("perfect",) + conditions
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     ranges = QUICK_RANGES_M if quick else FULL_RANGES_M
@@ -123,10 +142,14 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     runs = [RunSpec(head_on_config(v, r, seed), {"speed_mps": v, "range_m": r}) for v, r in specs]
     extra = [RunSpec(head_on_config(v, r, seed + k), {"speed_mps": v, "range_m": r, "k": k})
              for v, r in specs for k in range(1, encounters)]
-    summary = run_sweep(runs + extra, RUN_FN, out / "encounters.jsonl",
-                        backend="process" if workers > 1 else "serial", workers=workers, progress=False)
+    cond = condition_runs(specs, head_on_config, ("speed_mps", "range_m"), conditions, encounters, seed)
+    summary = run_sweep(runs + extra + cond, RUN_FN, out / "encounters.jsonl",
+                        backend="process" if workers > 1 else "serial", workers=workers, progress=len(cond) > 0)
     recs = ordered_results(runs, out / "encounters.jsonl")
-    cell_rates = rates_per_cell(specs, recs, extra, ordered_results(extra, out / "encounters.jsonl"), encounters)
+    extra_recs = ordered_results(extra, out / "encounters.jsonl")
+    cell_rates = rates_per_cell(specs, recs, extra, extra_recs, encounters)
+    cond_rows = condition_rows(specs, ("speed_mps", "range_m"), metrics_per_cell(specs, recs, extra, extra_recs),
+                               cond, ordered_results(cond, out / "encounters.jsonl"), conditions)
     bank = float(runs[0].config["aircraft"]["bank_max_deg"])
     rs = OBSTACLE_RADIUS_M + SAFETY_MARGIN_M
     rows = []
@@ -161,6 +184,10 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
                                [r["airframe_min_separation_m"] for r in rows if r["speed_m_s"] == v]) for v in SPEEDS_MPS}
     plot_series(out / "separation_vs_range.png", seps, "radar range (m)", "least separation to surface (m)",
                 "Least separation against radar range")
+    write_csv(out / "range_conditions.csv", flat(cond_rows))
+    if len(conditions) > 1:
+        plot_rates(out / "range_conditions.png", cond_rows, "range_m", "speed_mps", "radar range (m)",
+                   f"R_s breaches against radar range by condition ({encounters} encounters per point)")
     wall = time.perf_counter() - t0
     r10 = {r["speed_m_s"]: r for r in rows if r["range_m"] == 10.0}
     r120 = {r["speed_m_s"]: r for r in rows if r["range_m"] == 120.0}
@@ -176,8 +203,10 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
               "== 2", "speeds",
               all(r10[v]["airframe_rs_breached"] == tt.SECTION_7_4["rs_breached_at_10m"][v] for v in SPEEDS_MPS)),
     ]
-    figures = {"rows": rows, "encounters_flown": summary.executed, "wall_s": wall}
-    inputs = {"seed": seed, "quick": quick, "ranges_m": list(ranges), "speeds_m_s": list(SPEEDS_MPS),
+    checks += condition_findings(cond_rows, "range_m", max(ranges), "the 120 m radar")
+    figures = {"rows": rows, "condition_rows": cond_rows, "encounters_flown": summary.executed, "wall_s": wall}
+    inputs = {"seed": seed, "quick": quick, "encounters": encounters, "conditions": list(conditions),
+              "ranges_m": list(ranges), "speeds_m_s": list(SPEEDS_MPS),
               "obstacle_speed_m_s": OBSTACLE_SPEED_MPS, "safety_margin_m": SAFETY_MARGIN_M, "run_fn": RUN_FN}
     write_results(out, "range_study", inputs, figures, checks)
     rep = Report("Radar range (thesis 7.4, Figs 7.4-7.5) in 3-D")
@@ -192,13 +221,16 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     for v in SPEEDS_MPS:
         rep.image(f"trajectories_{v:g}mps.png", f"trajectories at {v:g} m/s")
     rep.image("separation_vs_range.png", "separation against range")
+    if len(conditions) > 1:
+        condition_report(rep, cond_rows, "range_m", "range (m)", "range_conditions.png")
     rep.checks(checks)
     rep.write(out)
     return {"inputs": inputs, "figures": figures, **verdicts(checks)}
 
 
 def main(argv: list[str] | None = None) -> int:
-    return study_main(run, "python -m experiments.range_study", __doc__.splitlines()[0], argv, encounters=True)
+    return study_main(run, "python -m experiments.range_study", __doc__.splitlines()[0], argv, encounters=True,
+                      conditions=True)
 
 
 if __name__ == "__main__":

@@ -224,12 +224,14 @@ class Report:
 
 
 def study_main(run: Callable[..., dict], prog: str, description: str, argv: list[str] | None = None,
-               show: Callable[[dict], object] | None = None, encounters: bool = False) -> int:
+               show: Callable[[dict], object] | None = None, encounters: bool = False,
+               conditions: bool = False) -> int:
     """The command line every closed-loop study shares: ``--out DIR [--quick] [--seed N] [--workers N]``
-    (and ``--encounters N`` with ``encounters``: seeded encounters per cell, for rates with intervals).
+    (and ``--encounters N`` with ``encounters``: seeded encounters per cell, for rates with intervals;
+    ``--conditions a,b`` with ``conditions``: experiments.conditions names, the perfect case always in).
 
-    Calls ``run(out, quick=, seed=, workers=[, encounters=])`` and prints ``show(result)`` (default: the
-    checks) as JSON.
+    Calls ``run(out, quick=, seed=, workers=[, encounters=][, conditions=])`` and prints ``show(result)``
+    (default: the checks) as JSON.
     """
     import json
 
@@ -237,8 +239,16 @@ def study_main(run: Callable[..., dict], prog: str, description: str, argv: list
     if encounters:
         ap.add_argument("--encounters", type=int, default=1,
                         help="seeded encounters per cell (default 1: the thesis's single encounter)")
+    if conditions:
+        from experiments.conditions import CONDITIONS, parse_conditions
+
+        ap.add_argument("--conditions", type=parse_conditions, default=("perfect",),
+                        help=f"comma-separated sensing/air conditions, of {', '.join(CONDITIONS)} "
+                             "(default perfect; e.g. perfect,cluttered_moderate)")
     args = ap.parse_args(argv)
     kw = {"encounters": args.encounters} if encounters else {}
+    if conditions:
+        kw["conditions"] = args.conditions
     res = run(args.out, quick=args.quick, seed=args.seed, workers=args.workers, **kw)
     if show:
         print(json.dumps(show(res), indent=2, default=str))

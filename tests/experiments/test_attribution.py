@@ -48,3 +48,19 @@ def test_quick_study_classifies_every_collision(tmp_path):
     doc = json.loads((tmp_path / "results.json").read_text())
     assert {r["planner"] for r in doc["figures"]["attribution"]} == {"potential_field", "predictive"}
     assert (tmp_path / "attribution.png").stat().st_size > 1000 and (tmp_path / "report.md").exists()
+
+
+def test_conditions_add_flights_and_leave_the_perfect_ones_as_shipped():
+    from experiments import sensor_orientation as ch8
+    from experiments.conditions import apply
+
+    scen = ch8.scenarios(ch8.StudyConfig(n_scenarios=2, n_obstacles_max=2), 0)
+    plain, avoid = A.plan_runs(scen, ("predictive",))
+    both, avoid2 = A.plan_runs(scen, ("predictive",), ("perfect", "moderate"))
+    assert [r.key for r in avoid] == [r.key for r in avoid2]  # the limit is the truth's in still air
+    perfect = [r for r in both if A.condition_of(r) == "perfect"]
+    assert [r.key for r in perfect] == [r.key for r in plain]  # resumes the shipped study's records
+    moderate = [r for r in both if A.condition_of(r) == "moderate"]
+    assert len(moderate) == len(plain) and not {r.key for r in moderate} & {r.key for r in plain}
+    for p, q in zip(plain, moderate):
+        assert q.config == apply(p.config, "moderate") and q.label == {**p.label, "condition": "moderate"}

@@ -44,3 +44,21 @@ def test_fov_study_quick(tmp_path):
     assert all(isinstance(f["agrees"], bool) for f in doc["findings"])
     assert "Thesis 7.5 verdicts beside the 3-D results" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "trajectories_8mps_thesis.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_range_study_under_conditions_keeps_the_perfect_rows(tmp_path):
+    """--conditions adds rows per condition; the perfect rows (and the thesis's checks) are the study's own."""
+    from experiments.range_study import run
+
+    plain, cond = tmp_path / "plain", tmp_path / "cond"
+    run(plain, quick=True)
+    run(cond, quick=True, conditions=("cluttered_moderate",))
+    a, b = read_results(plain), read_results(cond)
+    assert a["figures"]["rows"] == b["figures"]["rows"]
+    rows = b["figures"]["condition_rows"]
+    assert [(r["condition"], r["speed_mps"], r["range_m"]) for r in rows] == [
+        (c, v, r) for c in ("perfect", "cluttered_moderate") for v in (8.0, 15.0) for r in (10.0, 120.0)]
+    assert all(r["encounters"] == 1 for r in rows)
+    assert any("cluttered sensors, moderate turbulence" in f["name"] for f in b["findings"])
+    assert (cond / "range_conditions.png").read_bytes()[:4] == b"\x89PNG"
+    assert "Under imperfect sensors and turbulence" in (cond / "report.md").read_text()

@@ -128,23 +128,38 @@ def sensor_models(s: Scenario, rngs: list[np.random.Generator]) -> list[Any]:
     return models
 
 
+MIN_SCORE_CLUTTER_PER_SCAN = 0.01
+MAX_SCORE_P_DETECTION = 0.999  # TrackScore needs P_D < 1
+
+
 def tracker_for(s: Scenario, sensors: list[Any] = ()) -> TrackManager:
     """The scenario's track manager (``[tracking]``), as the closed loop builds it.
 
     With ``confirmation = "score"`` the clutter is spread over the field of view of the first
     radar among ``sensors`` (the sensor models, each with a ``config``), else TrackScore's default.
+    The score keys left unset come from that radar's detection model when it has one
+    (``[sensors.imperfect]``): P_D of its reference target at its reference range (0.9 for the
+    presets) and its false alarms per scan, floored at ``MIN_SCORE_CLUTTER_PER_SCAN`` (the test needs
+    a clutter density; the floor only makes confirmation more cautious); else TrackScore's defaults.
     """
     tc = s.tracking
     score = None
     if tc.confirmation == "score":
-        fov = {}
-        radar = next((m.config for m in sensors if isinstance(m.config, RadarConfig)), None)
+        fov, derived = {}, {}
+        radar = next((m for m in sensors if isinstance(m.config, RadarConfig)), None)
         if radar is not None:
-            fov = dict(max_range_m=float(radar.max_range_m), fov_h_deg=float(radar.fov_h_deg),
-                       fov_v_deg=float(radar.fov_v_deg))
+            c = radar.config
+            fov = dict(max_range_m=float(c.max_range_m), fov_h_deg=float(c.fov_h_deg), fov_v_deg=float(c.fov_v_deg))
+            model = getattr(radar, "model", None)
+            if model is not None and model.enabled:
+                derived = {"p_detection": min(float(model.pd(model.reference_range_m, model.reference_rcs_m2)),
+                                              MAX_SCORE_P_DETECTION),
+                           "false_alarms_per_scan": max(float(model.false_alarms_per_scan),
+                                                        MIN_SCORE_CLUTTER_PER_SCAN)}
         given = {k: getattr(tc, f"score_{k}") for k in ("p_detection", "false_alarms_per_scan", "p_false_track",
                                                           "p_track_loss")}
-        score = TrackScore(**{k: float(v) for k, v in given.items() if v is not None}, **fov)
+        values = {**derived, **{k: float(v) for k, v in given.items() if v is not None}}
+        score = TrackScore(**values, **fov)
     return TrackManager(filter_factory(s), gate_probability=tc.gate_probability,
                         confirm_updates=tc.confirm_updates, max_coast_s=tc.max_coast_s, score=score)
 
