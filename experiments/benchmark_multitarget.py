@@ -132,12 +132,18 @@ class Run:
 
 
 def run(seed: int, rate_hz: float, clutter_rate: float, confirmation: str, n_targets: int | None = None) -> Run:
-    """One seeded run: mean GOSPA parts over the scans, false ids, id changes, mean update cost [s]."""
+    """One seeded run: mean GOSPA parts over the scans, false ids, id changes, mean update cost [s].
+    ``confirmation`` "updates" or "score" (the project's TrackManager) or "stonesoup" (the reference)."""
     ss = np.random.SeedSequence([seed, int(rate_hz)])
     r_truth, r_det, r_clut = (np.random.default_rng(c) for c in ss.spawn(3))
     t = np.arange(int(round(DURATION_S * rate_hz))) / rate_hz
     truth = make_targets(r_truth, t, n_targets)
-    tm = _tracker(clutter_rate, confirmation)
+    if confirmation == "stonesoup":
+        from experiments.stonesoup_reference import StoneSoupGNN
+
+        tm = StoneSoupGNN(SIGMAS)
+    else:
+        tm = _tracker(clutter_rate, confirmation)
     g = np.zeros(4)
     n_missed = 0
     cost = 0.0
@@ -170,6 +176,9 @@ def main(argv: list[str] | None = None) -> int:
     p = study_parser("python -m experiments.benchmark_multitarget", "Multi-target tracking in clutter",
                      out="none", quick="5 seeds, 10 Hz only", seed=None)
     p.add_argument("--seeds", type=int, default=20, help="runs per row (default 20)")
+    p.add_argument("--stonesoup", action="store_true",
+                   help="also run Stone Soup's GNN tracker on the same detections (experiments.stonesoup_reference; "
+                        "pip install stonesoup, in the bench extra)")
     p.add_argument("--cpu", action="store_true",
                    help="time with process CPU time instead of wall-clock (steadier on a shared, overloaded machine)")
     a = p.parse_args(argv)
@@ -181,13 +190,20 @@ def main(argv: list[str] | None = None) -> int:
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
           f"{os.cpu_count()} cpus, load {load:.1f}, clock {'process CPU' if a.cpu else 'wall'}; "
           f"{len(seeds)} seeds x {DURATION_S:.0f} s")
+    if a.stonesoup:
+        from experiments import stonesoup_reference
+
+        if not stonesoup_reference.available():
+            print("--stonesoup: Stone Soup is not installed (pip install stonesoup, or the project's bench extra)")
+            return 2
+        print(f"reference: Stone Soup {stonesoup_reference.version()} GNN (experiments.stonesoup_reference)")
     print("acceptance (issue 17): GOSPA at clutter 1 within 5 % of clutter 0, at clutter 5 < 8; "
           "<= 1 false confirmed track per 10 s at clutter 5; < 2 ms per scan (5 targets, clutter 1)")
     hdr = (f"{'rate':>5} {'clutter':>7} {'confirm':>8} {'GOSPA':>7} {'(loc':>6} {'miss':>6} {'false)':>7} "
            f"{'false/10s':>9} {'missed':>6} {'id chg':>6} {'ms/scan':>7}")
     for rate in rates:
         print(hdr)
-        for conf in ("updates", "score"):
+        for conf in ("updates", "score") + (("stonesoup",) if a.stonesoup else ()):
             base = None
             for lam in (0.0, 1.0, 5.0):
                 runs = [run(s, rate, lam, conf) for s in seeds]

@@ -31,3 +31,27 @@ def test_clutter_is_poisson_inside_the_field_of_view_and_runs_repeat_bit_for_bit
     b = bm.run(3, 10.0, 1.0, "score")
     assert (a.gospa, a.false_ids, a.id_changes) == (b.gospa, b.false_ids, b.id_changes)
     assert np.isfinite(a.gospa) and a.gospa == pytest.approx(a.localisation + a.missed + a.false)  # p = 1
+
+
+def test_stone_soup_reference_tracks_the_same_targets_on_the_same_detections():
+    """The outside reference (experiments.stonesoup_reference) on the benchmark's detections: it finds the
+    targets as the project's tracker does (GOSPA within 25 % of each other, no false track), and it
+    reports a track only after its initiator's 3 points."""
+    pytest.importorskip("stonesoup")
+    from experiments.stonesoup_reference import StoneSoupGNN
+    from sensors.tracking.scenario import radar_detection
+
+    ours, ref = bm.run(2, 10.0, 0.0, "score"), bm.run(2, 10.0, 0.0, "stonesoup")
+    assert ref.false_ids == 0 and ours.false_ids == 0
+    assert abs(ref.gospa - ours.gospa) < 0.25 * ours.gospa
+    assert ref.localisation < 1.0  # sigma_r 0.07 m, 1.2 mrad at <= 120 m: sub-metre positions
+    tm = StoneSoupGNN(bm.SIGMAS)
+    target = np.array([60.0, 5.0, 2.0])
+    rng = np.random.default_rng(0)
+    counts = []
+    for k in range(4):
+        tm.update([radar_detection(rng, 0.1 * k, target, bm.SENSOR, bm.ROT, bm.SIGMAS, "radar_nose", 0)])
+        tm.predict(0.1 * k)
+        counts.append(len(tm.tracks))
+    assert counts == [0, 0, 1, 1]
+    assert np.linalg.norm(tm.tracks[0].position_m - target) < 0.5 and tm.tracks[0].track_id == 1
