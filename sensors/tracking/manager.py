@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,6 +115,9 @@ class TrackManager:
             is this far past its last update [s] (or it missed the last batch).
         score: SPRT confirmation settings (module docstring); None: confirm after
             ``confirm_updates`` updates.
+        sensor_scores: with ``score``, the settings of particular sensors by sensor id (their P_D and
+            clutter density: a laser's false alarms lie in its beam, not in a radar's field of view);
+            a detection of any other sensor uses ``score``.
     """
 
     def __init__(
@@ -127,6 +130,7 @@ class TrackManager:
         tentative_max_coast_s: float = 0.5,
         coast_after_s: float = 0.1,
         score: TrackScore | None = None,
+        sensor_scores: Mapping[str, TrackScore] | None = None,
     ) -> None:
         for name, p in (("gate_probability", gate_probability), ("exclusion_probability", exclusion_probability)):
             if not (isinstance(p, float) and 0.0 < p < 1.0):
@@ -147,6 +151,11 @@ class TrackManager:
         if score is not None and not isinstance(score, TrackScore):
             raise ValueError(f"TrackManager.score = {score!r}: must be a TrackScore or None")
         self.score = score
+        self.sensor_scores = dict(sensor_scores or {})
+        for sid, sc in self.sensor_scores.items():
+            if score is None or not isinstance(sc, TrackScore):
+                raise ValueError(f"TrackManager.sensor_scores[{sid!r}] = {sc!r}: must be a TrackScore, "
+                                 "and needs score set")
         self._entries: list[_Entry] = []
         self._next_id = 1
         self.t_s = -math.inf
@@ -284,7 +293,7 @@ class TrackManager:
         m^3 there, or the filter's own innovation covariance (R None: the spherical EKF) with the
         density per m rad^2 (a camera's image-plane clutter is not modelled: the Cartesian formula
         is used); confirm at the upper threshold."""
-        sc = self.score
+        sc = self._score_of(det.sensor_id)
         if R is not None:
             S = e.filter.P[:3, :3] + R
         else:
@@ -307,19 +316,22 @@ class TrackManager:
         if e.score >= sc.confirm_threshold:
             e.confirmed = True
 
+    def _score_of(self, sensor_id: str) -> TrackScore:
+        """The SPRT settings of a sensor's detections (``sensor_scores``, else ``score``)."""
+        return self.sensor_scores.get(sensor_id, self.score) if self.sensor_scores else self.score
+
     def _score_misses(self, live: list[_Entry], updated: set[int], dets: list[Detection]) -> None:
         """Lower the score of each tentative track that a SPHERICAL scan of the sensor that last
         updated it did not update (score.TrackScore.miss) and delete it at the lower threshold."""
-        scanned = {d.sensor_id for d in dets if d.frame is Frame.SPHERICAL}
+        scanned = {d.sensor_id for d in dets if d.frame is Frame.SPHERICAL and self._score_of(d.sensor_id).scan_covers_view}
         if not scanned:
             return
-        sc = self.score
-        miss, floor = sc.miss(self.gate_probability), sc.delete_threshold
         dead = set()
         for e in live:
             if not e.confirmed and id(e) not in updated and e.sensor_id in scanned:
-                e.score += miss
-                if e.score <= floor:
+                sc = self._score_of(e.sensor_id)
+                e.score += sc.miss(self.gate_probability)
+                if e.score <= sc.delete_threshold:
                     dead.add(id(e))
         if dead:
             self._entries = [e for e in self._entries if id(e) not in dead]
@@ -377,7 +389,8 @@ class TrackManager:
             return None
         f.initialise(det)
         e = _Entry(self._next_id, f, float(det.t_s), float(det.t_s), 1, sensor_id=det.sensor_id)
-        e.confirmed = self.confirm_updates <= 1 if self.score is None else self.score.confirm_threshold <= 0.0
+        e.confirmed = (self.confirm_updates <= 1 if self.score is None
+                       else self._score_of(det.sensor_id).confirm_threshold <= 0.0)
         self._entries.append(e)
         self._next_id += 1
         self.n_tracks_created += 1
