@@ -137,3 +137,38 @@ def condition_report(rep: Any, rows: Sequence[dict[str, Any]], x_key: str, x_hea
         "encounters", "R_s breached %", "collisions %", "median least separation (m)"]
     rep.table(table, cols, heads, caption="R_s breaches and collisions by condition", digits=2)
     rep.image(png, "R_s breaches by condition")
+
+
+def baseline_runs(speeds: Sequence[float], make_config: Callable[[float, int], dict[str, Any]],
+                  conditions: Sequence[str], encounters: int, seed: int) -> list[RunSpec]:
+    """The same encounters without avoidance (``[planner] kind = "none"``), per speed and per turbulence
+    level of ``conditions`` (sensors do not matter without an avoider): how often the air alone turns a
+    collision course into a miss. ``make_config(speed, seed)``."""
+    levels = list(dict.fromkeys(condition(c).turbulence for c in conditions))
+    runs = []
+    for level in levels:
+        name = "perfect" if level == "none" else level
+        for v in speeds:
+            for k in range(encounters):
+                cfg = apply(make_config(v, seed + k), name)
+                cfg.setdefault("planner", {})["kind"] = "none"
+                runs.append(RunSpec(cfg, {"speed_mps": v, "k": k, "baseline": level}))
+    return runs
+
+
+def baseline_rows(runs: Sequence[RunSpec], recs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (turbulence, speed) of ``baseline_runs``: collision and R_s-breach rates without avoidance."""
+    by: dict[tuple, list] = {}
+    for r, rec in zip(runs, recs):
+        by.setdefault((r.label["baseline"], r.label["speed_mps"]), []).append(rec["result"]["metrics"])
+    return [{"turbulence": level, "speed_mps": v, **cell_rates(ms)} for (level, v), ms in by.items()]
+
+
+def baseline_report(rep: Any, rows: Sequence[dict[str, Any]]) -> None:
+    """The report's table of ``baseline_rows``."""
+    table = [{"turbulence": r["turbulence"], "speed_mps": r["speed_mps"], "n": r["encounters"],
+              "col": _pct(r["collision_rate"], r["collision_ci"]), "rs": _pct(r["rs_breach_rate"], r["rs_breach_ci"]),
+              "sep": r["min_separation_median_m"]} for r in rows]
+    rep.table(table, ["turbulence", "speed_mps", "n", "col", "rs", "sep"],
+              ["turbulence", "V (m/s)", "encounters", "collisions %", "R_s breached %", "median least separation (m)"],
+              caption="The same encounters without avoidance (planner none): what the air alone does", digits=2)

@@ -37,6 +37,9 @@ import numpy as np
 
 from experiments import thesis_tables as tt
 from experiments.condition_cells import (
+    baseline_report,
+    baseline_rows,
+    baseline_runs,
     condition_findings,
     condition_report,
     condition_rows,
@@ -119,13 +122,16 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
              for v, f, tm in specs for k in range(1, encounters)]
     keys = ("speed_mps", "fov_deg", "timing")
     cond = condition_runs(specs, angled_config, keys, conditions, encounters, seed)
-    summary = run_sweep(runs + extra + cond, RUN_FN, out / "encounters.jsonl",
+    base = baseline_runs(speeds, lambda v, sd: angled_config(v, 35.0, "real", sd), conditions, encounters, seed) \
+        if len(conditions) > 1 else []
+    summary = run_sweep(runs + extra + cond + base, RUN_FN, out / "encounters.jsonl",
                         backend="process" if workers > 1 else "serial", workers=workers, progress=len(cond) > 0)
     recs = ordered_results(runs, out / "encounters.jsonl")
     extra_recs = ordered_results(extra, out / "encounters.jsonl")
     cell_rates = rates_per_cell(specs, recs, extra, extra_recs, encounters)
     cond_rows = condition_rows(specs, keys, metrics_per_cell(specs, recs, extra, extra_recs), cond,
                                ordered_results(cond, out / "encounters.jsonl"), conditions)
+    base_rows = baseline_rows(base, ordered_results(base, out / "encounters.jsonl"))
     write_csv(out / "fov_conditions.csv", flat(cond_rows))
     if len(conditions) > 1:
         for tm in timings:
@@ -170,7 +176,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     ]
     checks += condition_findings([r for r in cond_rows if r["timing"] == "thesis"], "fov_deg", 35.0,
                                  "the 35 deg lidar sweeping at 50 Hz")
-    figures = {"rows": rows, "condition_rows": cond_rows, "encounters_flown": summary.executed, "wall_s": wall}
+    figures = {"rows": rows, "condition_rows": cond_rows, "baseline_rows": base_rows, "encounters_flown": summary.executed, "wall_s": wall}
     inputs = {"seed": seed, "quick": quick, "encounters": encounters, "conditions": list(conditions),
               "theta_deg": THETA_DEG, "speeds_m_s": list(speeds),
               "fovs_deg": list(FOVS_DEG), "timings": list(timings), "run_fn": RUN_FN}
@@ -189,6 +195,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
             rep.image(f"trajectories_{v:g}mps_{tm}.png", f"trajectories {v:g} m/s {tm}")
     if len(conditions) > 1:
         condition_report(rep, cond_rows, "fov_deg", "FOV (deg)", f"fov_conditions_{timings[0]}.png")
+        baseline_report(rep, base_rows)
         for tm in timings[1:]:
             rep.image(f"fov_conditions_{tm}.png", f"R_s breaches by condition, timing {tm}")
     rep.checks(checks)

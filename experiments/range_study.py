@@ -33,6 +33,9 @@ import numpy as np
 from experiments import thesis_tables as tt
 from experiments.benchmark_planner import EncounterSpec, fly_encounter
 from experiments.condition_cells import (
+    baseline_report,
+    baseline_rows,
+    baseline_runs,
     condition_findings,
     condition_report,
     condition_rows,
@@ -143,7 +146,9 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     extra = [RunSpec(head_on_config(v, r, seed + k), {"speed_mps": v, "range_m": r, "k": k})
              for v, r in specs for k in range(1, encounters)]
     cond = condition_runs(specs, head_on_config, ("speed_mps", "range_m"), conditions, encounters, seed)
-    summary = run_sweep(runs + extra + cond, RUN_FN, out / "encounters.jsonl",
+    base = baseline_runs(SPEEDS_MPS, lambda v, sd: head_on_config(v, max(ranges), sd), conditions, encounters, seed) \
+        if len(conditions) > 1 else []
+    summary = run_sweep(runs + extra + cond + base, RUN_FN, out / "encounters.jsonl",
                         backend="process" if workers > 1 else "serial", workers=workers, progress=len(cond) > 0)
     recs = ordered_results(runs, out / "encounters.jsonl")
     extra_recs = ordered_results(extra, out / "encounters.jsonl")
@@ -184,6 +189,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
                                [r["airframe_min_separation_m"] for r in rows if r["speed_m_s"] == v]) for v in SPEEDS_MPS}
     plot_series(out / "separation_vs_range.png", seps, "radar range (m)", "least separation to surface (m)",
                 "Least separation against radar range")
+    base_rows = baseline_rows(base, ordered_results(base, out / "encounters.jsonl"))
     write_csv(out / "range_conditions.csv", flat(cond_rows))
     if len(conditions) > 1:
         plot_rates(out / "range_conditions.png", cond_rows, "range_m", "speed_mps", "radar range (m)",
@@ -204,7 +210,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
               all(r10[v]["airframe_rs_breached"] == tt.SECTION_7_4["rs_breached_at_10m"][v] for v in SPEEDS_MPS)),
     ]
     checks += condition_findings(cond_rows, "range_m", max(ranges), "the 120 m radar")
-    figures = {"rows": rows, "condition_rows": cond_rows, "encounters_flown": summary.executed, "wall_s": wall}
+    figures = {"rows": rows, "condition_rows": cond_rows, "baseline_rows": base_rows, "encounters_flown": summary.executed, "wall_s": wall}
     inputs = {"seed": seed, "quick": quick, "encounters": encounters, "conditions": list(conditions),
               "ranges_m": list(ranges), "speeds_m_s": list(SPEEDS_MPS),
               "obstacle_speed_m_s": OBSTACLE_SPEED_MPS, "safety_margin_m": SAFETY_MARGIN_M, "run_fn": RUN_FN}
@@ -223,6 +229,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     rep.image("separation_vs_range.png", "separation against range")
     if len(conditions) > 1:
         condition_report(rep, cond_rows, "range_m", "range (m)", "range_conditions.png")
+        baseline_report(rep, base_rows)
     rep.checks(checks)
     rep.write(out)
     return {"inputs": inputs, "figures": figures, **verdicts(checks)}

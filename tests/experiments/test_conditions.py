@@ -126,3 +126,22 @@ def test_cell_rates_and_rows_count_each_conditions_own_runs():
     assert [(x["condition"], x["encounters"], x["collisions"]) for x in rows] == [("perfect", 1, 0), ("moderate", 3, 1)]
     with pytest.raises(RuntimeError, match="no finished runs"):
         condition_rows(specs, ("speed_mps", "range_m"), {(8.0, 10.0): [m(False, False)]}, [], [], ("perfect", "light"))
+
+
+def test_baselines_fly_each_turbulence_level_once_without_an_avoider():
+    from experiments.condition_cells import baseline_rows, baseline_runs
+
+    def make(v, seed):
+        return {"v": v, "seed": seed, "sensors": [{"name": "radar", "preset": "usharp_patch"}]}
+
+    runs = baseline_runs((8.0, 15.0), make, ("perfect", "imperfect", "moderate", "cluttered_moderate"), 2, 0)
+    # sensors do not matter without an avoider: one set per turbulence level (none, moderate)
+    assert sorted({(r.label["baseline"], r.label["speed_mps"]) for r in runs}) == [
+        ("moderate", 8.0), ("moderate", 15.0), ("none", 8.0), ("none", 15.0)]
+    assert len(runs) == 8 and all(r.config["planner"]["kind"] == "none" for r in runs)
+    assert all(("wind" in r.config) == (r.label["baseline"] == "moderate") for r in runs)
+    assert all("imperfect" not in r.config["sensors"][0] for r in runs)
+    recs = [{"result": {"metrics": {"collision": r.label["k"] == 0, "close_call": False, "min_separation_m": 1.0,
+                                    "max_bank_deg": 0.0}}} for r in runs]
+    rows = baseline_rows(runs, recs)
+    assert all(x["encounters"] == 2 and x["collisions"] == 1 for x in rows)
