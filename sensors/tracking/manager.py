@@ -20,7 +20,10 @@ update count above): each track carries its log-likelihood-ratio score, raised b
 detection it is given and lowered by each scan of the sensor that last updated it in which it
 got none (counted only for SPHERICAL scans: a radar reports every target in view each scan,
 while a lidar or rangefinder scan covers part of the field of view); a tentative track is
-confirmed at the SPRT's upper threshold and deleted at its lower one. The exclusion gate and
+confirmed at the SPRT's upper threshold and deleted at its lower one. ``sensor_scores`` gives
+particular sensors their own test (a second radar's field of view) or the update count (None:
+beam sensors, whose returns walk over an extended obstacle and fit no point-target likelihood);
+a track is confirmed by the rule of the sensor whose detection it takes. The exclusion gate and
 the joining of detections of one batch near a track started from an earlier one of it stay as
 they are: with the score test and the GNN's non-assignment cost two targets 1-2 m apart
 across the line of sight at 60 m get two tracks (tests/sensors/tracking/test_tracking_score.py);
@@ -115,8 +118,9 @@ class TrackManager:
             is this far past its last update [s] (or it missed the last batch).
         score: SPRT confirmation settings (module docstring); None: confirm after
             ``confirm_updates`` updates.
-        sensor_scores: with ``score``, the settings of particular sensors by sensor id (their P_D and
-            clutter density: a laser's false alarms lie in its beam, not in a radar's field of view);
+        sensor_scores: with ``score``, the rule of particular sensors by sensor id: their own
+            TrackScore (e.g. a second radar's field of view and clutter), or None: their detections
+            confirm by update count (``confirm_updates``), as beam sensors should (module docstring);
             a detection of any other sensor uses ``score``.
     """
 
@@ -130,7 +134,7 @@ class TrackManager:
         tentative_max_coast_s: float = 0.5,
         coast_after_s: float = 0.1,
         score: TrackScore | None = None,
-        sensor_scores: Mapping[str, TrackScore] | None = None,
+        sensor_scores: Mapping[str, TrackScore | None] | None = None,
     ) -> None:
         for name, p in (("gate_probability", gate_probability), ("exclusion_probability", exclusion_probability)):
             if not (isinstance(p, float) and 0.0 < p < 1.0):
@@ -153,8 +157,8 @@ class TrackManager:
         self.score = score
         self.sensor_scores = dict(sensor_scores or {})
         for sid, sc in self.sensor_scores.items():
-            if score is None or not isinstance(sc, TrackScore):
-                raise ValueError(f"TrackManager.sensor_scores[{sid!r}] = {sc!r}: must be a TrackScore, "
+            if score is None or not (sc is None or isinstance(sc, TrackScore)):
+                raise ValueError(f"TrackManager.sensor_scores[{sid!r}] = {sc!r}: must be a TrackScore or None, "
                                  "and needs score set")
         self._entries: list[_Entry] = []
         self._next_id = 1
@@ -216,7 +220,8 @@ class TrackManager:
         batches: dict[Conversion, tuple[list, list]] = {}
         for i, j in assoc.pairs:
             e = live[i]
-            if self.score is not None:
+            counted = self._counted(dets[j].sensor_id)
+            if not counted:
                 self._score_hit(e, dets[j], float(d2[i, j]), R[j] if i < len(cart) else None)
             if isinstance(e.filter, ConvertedMeasurementFilter) and dets[j].frame is Frame.SPHERICAL:
                 fs, ds = batches.setdefault(e.filter.conversion, ([], []))
@@ -227,7 +232,7 @@ class TrackManager:
             e.t_last_update_s = t
             e.n_updates += 1
             e.coasting = False
-            if self.score is None and e.n_updates >= self.confirm_updates:
+            if counted and e.n_updates >= self.confirm_updates:
                 e.confirmed = True
             updated.add(id(e))
         for fs, ds in batches.values():
@@ -268,7 +273,8 @@ class TrackManager:
         if best >= 0:
             e = live[best]
             f = e.filter
-            if self.score is not None:
+            counted = self._counted(det.sensor_id)
+            if not counted:
                 self._score_hit(e, det, best_d2, R)
             if sig is not None and type(f) is ConvertedMeasurementFilter and f.conversion is Conversion.LOS_EKF:
                 f._update_los(det, *sig)  # f.update(det) without validating det a second time
@@ -277,7 +283,7 @@ class TrackManager:
             e.t_last_update_s = t
             e.n_updates += 1
             e.coasting = False
-            if self.score is None and e.n_updates >= self.confirm_updates:
+            if counted and e.n_updates >= self.confirm_updates:
                 e.confirmed = True
         if self.score is not None:
             self._score_misses(live, {id(live[best])} if best >= 0 else set(), [det])
@@ -316,14 +322,18 @@ class TrackManager:
         if e.score >= sc.confirm_threshold:
             e.confirmed = True
 
-    def _score_of(self, sensor_id: str) -> TrackScore:
-        """The SPRT settings of a sensor's detections (``sensor_scores``, else ``score``)."""
+    def _score_of(self, sensor_id: str) -> TrackScore | None:
+        """The SPRT settings of a sensor's detections (``sensor_scores``, else ``score``); None: by count."""
         return self.sensor_scores.get(sensor_id, self.score) if self.sensor_scores else self.score
+
+    def _counted(self, sensor_id: str) -> bool:
+        """Whether this sensor's detections confirm a track by update count (no score for it)."""
+        return self._score_of(sensor_id) is None
 
     def _score_misses(self, live: list[_Entry], updated: set[int], dets: list[Detection]) -> None:
         """Lower the score of each tentative track that a SPHERICAL scan of the sensor that last
         updated it did not update (score.TrackScore.miss) and delete it at the lower threshold."""
-        scanned = {d.sensor_id for d in dets if d.frame is Frame.SPHERICAL and self._score_of(d.sensor_id).scan_covers_view}
+        scanned = {d.sensor_id for d in dets if d.frame is Frame.SPHERICAL and not self._counted(d.sensor_id)}
         if not scanned:
             return
         dead = set()
@@ -374,12 +384,12 @@ class TrackManager:
             d2 = float(nu @ np.linalg.solve(S, nu))
             if d2 <= chi2_threshold(self.exclusion_probability, nu.shape[0]):
                 if d2 <= chi2_threshold(self.gate_probability, nu.shape[0]):
-                    if self.score is not None:
+                    if not self._counted(det.sensor_id):
                         self._score_hit(e, det, d2, None)
                     e.filter.update(det)
                     e.n_updates += 1
-                    if self.score is None:
-                        e.confirmed = e.n_updates >= self.confirm_updates
+                    if self._counted(det.sensor_id) and e.n_updates >= self.confirm_updates:
+                        e.confirmed = True
                 return True
         return False
 
@@ -389,7 +399,7 @@ class TrackManager:
             return None
         f.initialise(det)
         e = _Entry(self._next_id, f, float(det.t_s), float(det.t_s), 1, sensor_id=det.sensor_id)
-        e.confirmed = (self.confirm_updates <= 1 if self.score is None
+        e.confirmed = (self.confirm_updates <= 1 if self._counted(det.sensor_id)
                        else self._score_of(det.sensor_id).confirm_threshold <= 0.0)
         self._entries.append(e)
         self._next_id += 1

@@ -23,11 +23,6 @@ rate: it cannot coast for the 45 scans of a time-based tentative limit at 90 Hz.
 The thresholds are per scan, so the rate enters only through ``false_alarms_per_scan`` (a
 10 Hz and a 90 Hz radar with the same clutter per scan use the same test).
 
-A miss needs a scan that looked at the track: a radar's scan covers its whole field of view
-(``scan_covers_view`` True), a laser's or a lidar beam's covers one beam, so a beam sensor's scan
-that returned elsewhere is no evidence against a track (False: only hits count; the tentative
-track's time limit deletes it). Counting such scans as misses deletes a lidar's tentative track
-each time its sweep moves on across the obstacle, and no track is confirmed until late.
 """
 
 from __future__ import annotations
@@ -50,8 +45,6 @@ class TrackScore:
             (uniform in range [0, max_range_m], azimuth and elevation).
         p_false_track: alpha, probability of confirming a false track, in (0, 1).
         p_track_loss: beta, probability of deleting a true tentative track, in (0, 1).
-        scan_covers_view: a scan without a detection for a track is a miss (a radar's; False for
-            beam sensors, module docstring).
     """
 
     p_detection: float = 0.9
@@ -61,11 +54,8 @@ class TrackScore:
     fov_v_deg: float = 30.0
     p_false_track: float = 1e-6
     p_track_loss: float = 1e-2
-    scan_covers_view: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.scan_covers_view, bool):
-            raise ValueError(f"TrackScore.scan_covers_view = {self.scan_covers_view!r}: must be True or False")
         for name in ("p_detection", "p_false_track", "p_track_loss"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0.0 < v < 1.0):

@@ -76,18 +76,9 @@ def test_score_tracker_takes_pd_and_clutter_from_the_radars_model():
     s = scenario_from_dict(C.apply(standard(), "imperfect"), check_airframe=False)
     sensors = sensor_models(s, [np.random.default_rng(k) for k in range(len(s.sensors))])
     assert tracker_for(s, sensors).score.false_alarms_per_scan == MIN_SCORE_CLUTTER_PER_SCAN
-    # the lasers get their own beam settings: their model's P_D and clutter, over their beam, no misses
-    import math as _m
-
-    from uavsim.encounter.components import beam_score
-
-    for m in sensors:
-        if m.config.name.startswith("laser"):
-            b = tracker_for(s, sensors).sensor_scores[m.config.name]
-            assert b == beam_score(m, {}) and not b.scan_covers_view
-            assert _m.isclose(b.fov_h_deg, _m.degrees(_m.sqrt(2 * _m.pi) * m.config.sigma_angle_rad), rel_tol=1e-12)
-            assert _m.isclose(b.p_detection, m.model.pd(m.model.reference_range_m, m.model.reference_reflectivity))
-            assert b.max_range_m == m.config.max_range_m
+    # the lasers confirm by update count (a point-target score does not suit a beam's returns)
+    assert {k: v for k, v in tracker_for(s, sensors).sensor_scores.items()} == {
+        m.config.name: None for m in sensors if m.config.name.startswith("laser")}
     # a stated key wins over the model's
     d["tracking"]["score_p_detection"] = 0.7
     s = scenario_from_dict(d, check_airframe=False)

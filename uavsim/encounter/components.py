@@ -20,7 +20,6 @@ from planners.velocity_obstacle import VelocityObstacleAvoider, VelocityObstacle
 from planners.waypoints import GlobalPath
 from planners.zones import ZonePolicy
 from sensors.detection import Detection, Frame
-from sensors.devices.base import RangeSensorConfig
 from sensors.devices.imperfect import TargetProperties, make_imperfect
 from sensors.devices.mount import Mount
 from sensors.devices.presets import imperfect_model, make_sensor, preset
@@ -136,15 +135,16 @@ MAX_SCORE_P_DETECTION = 0.999  # TrackScore needs P_D < 1
 def tracker_for(s: Scenario, sensors: list[Any] = ()) -> TrackManager:
     """The scenario's track manager (``[tracking]``), as the closed loop builds it.
 
-    With ``confirmation = "score"`` the clutter is spread over the field of view of the first
-    radar among ``sensors`` (the sensor models, each with a ``config``), else TrackScore's default.
-    The score keys left unset come from that radar's detection model when it has one
+    With ``confirmation = "score"`` each radar among ``sensors`` (the sensor models, each with a
+    ``config``) gets a sequential probability ratio test with the clutter spread over its own field of
+    view; the score keys left unset come from its detection model when it has one
     (``[sensors.imperfect]``): P_D of its reference target at its reference range (0.9 for the
-    presets) and its false alarms per scan, floored at ``MIN_SCORE_CLUTTER_PER_SCAN`` (the test needs
-    a clutter density; the floor only makes confirmation more cautious); else TrackScore's defaults.
-    Every beam sensor (lasers, lidars, ultrasonic) gets its own settings (``beam_score``): its false
-    alarms lie on its beam, so scoring them against a radar's field of view would confirm them at
-    once, and its scan covers one beam, so a scan that returned elsewhere is no miss.
+    presets) and its false alarms per scan, floored at ``MIN_SCORE_CLUTTER_PER_SCAN`` (the test needs a
+    clutter density; the floor only makes confirmation more cautious); else TrackScore's defaults. The
+    other sensors' detections (lasers, lidars, ultrasonic, camera, ADS-B) confirm by update count
+    (``confirm_updates``): the score is a point-target likelihood, and a scanning beam's returns walk
+    over an extended obstacle from one sweep to the next (metres apart against a centimetre-level
+    range noise), which drove a lidar's scores down and left its tracks unconfirmed until late.
     """
     tc = s.tracking
     score, per_sensor = None, {}
@@ -152,45 +152,27 @@ def tracker_for(s: Scenario, sensors: list[Any] = ()) -> TrackManager:
         given = {k: getattr(tc, f"score_{k}") for k in ("p_detection", "false_alarms_per_scan", "p_false_track",
                                                           "p_track_loss")}
         given = {k: float(v) for k, v in given.items() if v is not None}
-        radar = next((m for m in sensors if isinstance(m.config, RadarConfig)), None)
-        fov, derived = {}, {}
-        if radar is not None:
-            c = radar.config
-            fov = dict(max_range_m=float(c.max_range_m), fov_h_deg=float(c.fov_h_deg), fov_v_deg=float(c.fov_v_deg))
-            derived = _model_score_keys(radar)
-        score = TrackScore(**{**derived, **given}, **fov)
-        errors = {k: given[k] for k in ("p_false_track", "p_track_loss") if k in given}
-        for m in sensors:
-            if m is not radar and isinstance(m.config, RangeSensorConfig) and not isinstance(m.config, RadarConfig):
-                per_sensor[m.config.name] = beam_score(m, errors)
+        radars = [m for m in sensors if isinstance(m.config, RadarConfig)]
+        scores = [TrackScore(**{**_model_score_keys(m), **given}, max_range_m=float(m.config.max_range_m),
+                             fov_h_deg=float(m.config.fov_h_deg), fov_v_deg=float(m.config.fov_v_deg))
+                  for m in radars]
+        score = scores[0] if scores else TrackScore(**given)
+        per_sensor = {m.config.name: sc for m, sc in zip(radars[1:], scores[1:])}
+        per_sensor.update({m.config.name: None for m in sensors if not isinstance(m.config, RadarConfig)})
     return TrackManager(filter_factory(s), gate_probability=tc.gate_probability,
                         confirm_updates=tc.confirm_updates, max_coast_s=tc.max_coast_s, score=score,
                         sensor_scores=per_sensor or None)
 
 
 def _model_score_keys(sensor: Any) -> dict[str, float]:
-    """P_D (of the model's reference target at its reference range) and clutter per scan of a sensor's
+    """P_D (of the model's reference target at its reference range) and clutter per scan of a radar's
     detection model, for TrackScore; {} without an enabled model."""
     model = getattr(sensor, "model", None)
     if model is None or not model.enabled:
         return {}
-    size = model.reference_rcs_m2 if isinstance(sensor.config, RadarConfig) else model.reference_reflectivity
-    return {"p_detection": min(float(model.pd(model.reference_range_m, size)), MAX_SCORE_P_DETECTION),
+    return {"p_detection": min(float(model.pd(model.reference_range_m, model.reference_rcs_m2)),
+                               MAX_SCORE_P_DETECTION),
             "false_alarms_per_scan": max(float(model.false_alarms_per_scan), MIN_SCORE_CLUTTER_PER_SCAN)}
-
-
-def beam_score(sensor: Any, errors: dict[str, float]) -> TrackScore:
-    """TrackScore of a beam sensor (laser, lidar beam, ultrasonic): P_D and false alarms per scan from
-    its detection model (without one: P_D 0.9 and the clutter floor), the false alarms spread uniformly
-    over its range and, in angle, over the effective solid angle of its angular noise, 2 pi sigma^2 (a
-    square sqrt(2 pi) sigma wide): a false alarm lies on the beam, so the angle carries no evidence
-    against it, only the range does; its scans count no misses (score module docstring). ``errors``:
-    the SPRT's alpha and beta."""
-    c = sensor.config
-    width_deg = min(math.degrees(math.sqrt(2.0 * math.pi) * float(c.sigma_angle_rad)), 180.0)
-    keys = _model_score_keys(sensor) or {"false_alarms_per_scan": MIN_SCORE_CLUTTER_PER_SCAN}
-    return TrackScore(**keys, max_range_m=float(c.max_range_m), fov_h_deg=width_deg, fov_v_deg=width_deg,
-                      scan_covers_view=False, **errors)
 
 
 def filter_factory(s: Scenario) -> Callable[[Detection], Any]:

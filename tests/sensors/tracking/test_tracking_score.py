@@ -64,27 +64,28 @@ def test_tentative_track_deleted_after_the_closed_form_number_of_missed_scans():
         assert (1 in ids) == (k < n_scans)
 
 
-def test_a_beam_sensors_scans_elsewhere_are_no_misses_and_its_clutter_density_is_its_own():
-    """The same detections as above from a sensor with a beam TrackScore (scan_covers_view False, its own
-    clutter density): the tentative track survives the scans that returned elsewhere; the radar's
-    settings still apply to any other sensor."""
+def test_beam_sensors_confirm_by_count_and_other_radars_by_their_own_score_in_one_manager():
+    """sensor_scores: a laser (None) confirms its track after exactly confirm_updates updates and its scans
+    elsewhere are no misses; a second radar uses its own TrackScore; any other sensor the manager's."""
     rng = np.random.default_rng(1)
-    beam = TrackScore(false_alarms_per_scan=0.01, max_range_m=100.0, fov_h_deg=0.2, fov_v_deg=0.2,
-                      scan_covers_view=False)
-    tm = TrackManager(score=TrackScore(), sensor_scores={"laser": beam})
-    assert tm._score_of("laser") is beam and tm._score_of("radar") is tm.score
-    far = np.array([100.0, 30.0, 0.0])
-    tm.update([radar_detection(rng, 0.0, np.array([60.0, 0.0, 0.0]), np.zeros(3), np.eye(3), sensor_id="laser")])
-    for k in range(1, 6):
-        tm.update([radar_detection(rng, k / 90.0, far, np.zeros(3), np.eye(3), sensor_id="laser")])
-        assert 1 in [tr.track_id for tr in tm.all_tracks]
-    # density per m^3 of the beam's clutter at 50 m: 0.01 / (100 m * (0.2 deg)^2 * 50^2), not the radar's
-    w = math.radians(0.2)
-    assert beam.log_density(50.0, 0.0) == pytest.approx(math.log(0.01 / (100.0 * w * w * 2500.0)))
-    with pytest.raises(ValueError, match=r"TrackManager.sensor_scores\['laser'\]"):
-        TrackManager(sensor_scores={"laser": beam})   # needs score set
-    with pytest.raises(ValueError, match="TrackScore.scan_covers_view = 1"):
-        TrackScore(scan_covers_view=1)
+    wide = TrackScore(fov_h_deg=120.0)
+    tm = TrackManager(score=TrackScore(), sensor_scores={"laser": None, "radar2": wide}, confirm_updates=3)
+    assert tm._score_of("laser") is None and tm._score_of("radar2") is wide and tm._score_of("radar") is tm.score
+    p, far = np.array([60.0, 0.0, 0.0]), np.array([100.0, 30.0, 0.0])
+    confirmed = []
+    for k in range(6):
+        t = k / 388.0
+        dets = [radar_detection(rng, t, p, np.zeros(3), np.eye(3), sensor_id="laser")] if k < 3 else \
+            [radar_detection(rng, t, far, np.zeros(3), np.eye(3), sensor_id="laser")]
+        tm.update(dets)
+        first = [tr for tr in tm.all_tracks if tr.track_id == 1]
+        assert first, f"the laser's track was deleted after scan {k}"  # scans elsewhere are no misses
+        confirmed.append(first[0].confirmed)
+    assert confirmed == [False, False, True, True, True, True]
+    with pytest.raises(ValueError, match=r"TrackManager.sensor_scores\['laser'\] = 0.5: must be a TrackScore or None"):
+        TrackManager(score=TrackScore(), sensor_scores={"laser": 0.5})
+    with pytest.raises(ValueError, match="needs score set"):
+        TrackManager(sensor_scores={"laser": None})
 
 
 def _two_close_targets(seed, rate_hz, sep_m, clutter_rate, late_second=True):
