@@ -281,6 +281,7 @@ def mover_update(world: World) -> Callable[[Runner], None]:
         mul(V, r.time_s, out=buf)
         add(A, buf, out=view)
 
+    move.linear_motion = (lo, hi, A, V)   # for the compiled loop (uavsim.flight.compiled_loop), same arithmetic
     return move
 
 

@@ -30,6 +30,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
+from uavsim.flight import compiled_loop as compiled_loops
 from uavsim.flight.aero_kernel import airframe_wrench, airframe_wrench_air, pack_constants
 from uavsim.flight.aerodynamics import AeroModel, trim_point
 from uavsim.flight.air import AirTable
@@ -63,13 +64,17 @@ class Runner:
             bank and roll-rate limits.
         seeds: the flight's SeedSequence, from which the moving air's turbulence draws (an encounter
             passes its run's); by default ``SeedSequence(scenario.seed)``.
+        compiled_loop: fly the steps in ``uavsim.flight.loop_kernel`` where it can (same results bit for
+            bit, ``uavsim.flight.compiled_loop``); False: this module's Python loop, the readable reference.
+            By default on unless ``UAVSIM_LOOP=python``.
     """
 
     def __init__(self, scenario: FlightScenario, model: mujoco.MjModel | None = None,
                  data: mujoco.MjData | None = None, *, body_name: str | None = None, prefix: str = "",
                  autopilot_config: AutopilotConfig | None = None,
-                 seeds: np.random.SeedSequence | None = None) -> None:
+                 seeds: np.random.SeedSequence | None = None, compiled_loop: bool | None = None) -> None:
         self.scenario = scenario
+        self.compiled_loop = compiled_loops.default_on() if compiled_loop is None else bool(compiled_loop)
         self.airframe: Airframe = load_airframe(scenario.airframe)
         if model is None:
             model = mujoco.MjModel.from_xml_path(str(scene_xml_path(scenario.airframe)))
@@ -137,16 +142,13 @@ class Runner:
         # the per-step wrench in one compiled call (uavsim.flight.aero_kernel); controls refreshed per control tick
         self._consts = pack_constants(self.aero._c, self._wind, self._tk, self.airframe.k_motor_mps)
         self._controls = np.zeros(4)
-        self._wrench = airframe_wrench
-        self._wrench_air = airframe_wrench_air
+        self._wrench, self._wrench_air = airframe_wrench, airframe_wrench_air
         self._consts_air = None if self.air is None else np.concatenate([self._consts, self.air.shear_constants])
         self._init_state()
         # steps with no contact possible skip MuJoCo's collision stage (exact; uavsim.flight.contact_gate)
         self.contact_gate = ContactGate.build(model, data, self.body_id)
         self._prev_qpos = data.qpos[self._qadr:self._qadr + 7].copy()
-        self._prev_t = 0.0
-        self._prev_n = 0
-        self._started = False
+        self._prev_t, self._prev_n, self._started = 0.0, 0, False
 
     # ------------------------------------------------------------------ setup
     def _init_state(self) -> None:
@@ -266,14 +268,18 @@ class Runner:
         """(t0, t1 [s], free-joint qpos at t0, at t1) of the last physics step: what ``pose_at``
         interpolates, for compiled callers that interpolate themselves. The arrays are the runner's own
         buffers (read only; valid until the next step)."""
+        self._keep_start()
+        return self._prev_t, self.time_s, self._prev_qpos, self._qpos_view
+
+    def _keep_start(self) -> None:
         if self._prev_n != self.n - 1:     # no hook ran this step: the start pose was not kept
             self._prev_qpos[:] = self._qpos_view
             self._prev_t, self._prev_n = self.time_s, self.n
-        return self._prev_t, self.time_s, self._prev_qpos, self._qpos_view
 
     def instrument(self, wrap: Callable[[str, Callable], Callable]) -> None:
         """Wrap the per-step stages with ``wrap(name, fn)`` (a stage timer): "aerodynamics" (the wrench),
-        "autopilot" (the control step) and "logging". Call before ``run``."""
+        "autopilot" (the control step) and "logging". Call before ``run``; the flight then runs in Python."""
+        self._instrumented = True
         self._wrench = wrap("aerodynamics", self._wrench)
         self._wrench_air = wrap("aerodynamics", self._wrench_air)
         self._control = wrap("autopilot", self._control)
@@ -292,9 +298,7 @@ class Runner:
         return self._interpolate(t_s, "pose_floats_at")
 
     def _interpolate(self, t_s: float, caller: str) -> tuple[float, float, float, float, float, float, float]:
-        if self._prev_n != self.n - 1:     # no hook ran this step: the start pose was not kept
-            self._prev_qpos[:] = self._qpos_view
-            self._prev_t, self._prev_n = self.time_s, self.n
+        self._keep_start()
         t0, t1 = self._prev_t, self.time_s
         tol = 1e-9 * max(1.0, t1)
         if not (t0 - tol <= t_s <= t1 + tol):
@@ -371,8 +375,7 @@ class Runner:
         return s
 
     def _sync_controls(self) -> None:
-        ap = self.autopilot
-        c = self._controls
+        ap, c = self.autopilot, self._controls
         c[0], c[1], c[2], c[3] = ap.elevator, ap.aileron, ap.rudder, ap.throttle
 
     def _log(self, s: AircraftState) -> None:
@@ -389,8 +392,7 @@ class Runner:
     def _fire_hooks(self) -> None:
         """Call every hook whose tick fell in the last step, in (tick time, order added) order."""
         t_lim = self.n * self._dt + 1e-9 * self._dt
-        due = []
-        nxt = math.inf
+        due, nxt = [], math.inf
         for order, h in enumerate(self._hooks):
             tn = h.t_next
             if tn <= t_lim:
@@ -412,8 +414,7 @@ class Runner:
         self._started = True
         if self._next_hook_t <= 1e-9 * self._dt:
             self._fire_hooks()
-        s = self._control()
-        self._log(s)
+        self._log(self._control())
 
     def step(self) -> None:
         """Advance one physics step (and whatever control, hooks and logging fall due)."""
@@ -433,7 +434,9 @@ class Runner:
 
     def _advance(self, n_end: int) -> None:
         """The physics loop: pre-step callbacks, the airframe wrench (``uavsim.flight.aero_kernel``), mj_step,
-        then whatever hooks, control and logging fall due."""
+        then whatever hooks, control and logging fall due (in ``uavsim.flight.loop_kernel`` where it can)."""
+        if compiled_loops.eligible(self):
+            return compiled_loops.fly(self, n_end)
         model, data = self.model, self.data
         qpos, qvel, xf = self._qpos_view, self._qvel_view, self._xfrc
         wrench, consts, controls = self._wrench, self._consts, self._controls

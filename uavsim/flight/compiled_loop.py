@@ -1,0 +1,189 @@
+"""Driving ``uavsim.flight.loop_kernel.advance`` from a Runner: which flights it can fly, and the Python
+side of each return (hooks, the controls Python must run, the collision-stage switch, the errors).
+
+The kernel flies what ``Runner._advance`` (the reference) flies, step for step and bit for bit, when
+the flight is in constant wind (no ``[wind]`` moving air), its pre-step callbacks are at most one
+straight-line mocap motion (a callable with a ``linear_motion`` attribute ``(lo, hi, A, V)``: mocap
+bodies lo..hi-1 at A + V t, as ``uavsim.encounter.components.mover_update`` builds) and the runner is not
+instrumented with stage timers. Otherwise, or with ``UAVSIM_LOOP=python`` (or
+``Runner(compiled_loop=False)``), the reference runs. Neither choice enters any scenario or its hash.
+
+While the kernel runs, the autopilot's state lives in a float64 vector (``flight_math.AP_FIELDS``); the
+``Autopilot`` object is brought up to date before Python runs a control tick and when the flight
+returns, and read back after.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import mujoco
+import numpy as np
+
+from uavsim.flight.errors import GroundCollision
+from uavsim.flight.flight_math import AP_FIELDS, N_AP, pack_command
+from uavsim.flight.loop_kernel import CONTROL, DONE, GATE, GROUND, HOOKS, WARNED, FSlot, Slot, advance, mj_step_address
+
+__all__ = ["eligible", "fly", "default_on"]
+
+
+def default_on() -> bool:
+    """The compiled loop unless ``UAVSIM_LOOP=python`` (read at each Runner's construction)."""
+    v = os.environ.get("UAVSIM_LOOP", "compiled").strip().lower()
+    if v not in ("compiled", "python"):
+        raise ValueError(f"UAVSIM_LOOP = {v!r}: must be 'compiled' or 'python'")
+    return v == "compiled"
+
+
+def eligible(runner) -> bool:
+    """Whether the kernel can fly this runner's steps (see the module docstring)."""
+    if not runner.compiled_loop or runner.air is not None or getattr(runner, "_instrumented", False):
+        return False
+    pre = runner._pre_step
+    return len(pre) == 0 or (len(pre) == 1 and getattr(pre[0], "linear_motion", None) is not None)
+
+
+class _Buffers:
+    """The arrays the kernel reads and writes, kept alive with the addresses in ``st``."""
+
+    def __init__(self, runner) -> None:
+        r, m, d = runner, runner.model, runner.data
+        st = self.st = np.zeros(Slot.SIZE, dtype=np.int64)
+        self.f = np.zeros(FSlot.SIZE)
+        self.ap = np.zeros(N_AP)
+        self.ap_k = np.array((*r.autopilot._k, r._tk, r.airframe.k_motor_mps, r.autopilot.dt_s), dtype=np.float64)
+        self.cmd = np.zeros(5)
+        self.warn = d.warning.number   # a view into mjData (int32)
+        if self.warn.dtype != np.int32 or self.warn.base is None:
+            raise RuntimeError("MjData.warning.number is not an int32 view of the data: the kernel cannot watch it")
+        self.mocap_pos = d.mocap_pos
+        if r._pre_step:
+            lo, hi, A, V = r._pre_step[0].linear_motion
+            self.A, self.V = np.ascontiguousarray(A, dtype=np.float64), np.ascontiguousarray(V, dtype=np.float64)
+            if self.A.shape != (hi - lo, 3) or self.V.shape != (hi - lo, 3):
+                raise ValueError(f"linear_motion: A {self.A.shape}, V {self.V.shape}: must be ({hi - lo}, 3)")
+            st[Slot.MOCAP_LO], st[Slot.N_MOVERS] = lo, hi - lo
+        else:
+            self.A = self.V = np.zeros((0, 3))
+        gate = r.contact_gate
+        self.boxes = np.ascontiguousarray(gate.boxes if gate else np.zeros((0, 16)))
+        self.planes = np.ascontiguousarray(gate.planes if gate else np.zeros((0, 7)))
+        self.gmocap = np.ascontiguousarray(gate.mocap if gate else np.zeros((0, 2)))
+        for a in (r._qpos_view, r._qvel_view, r._xfrc, r._consts, r._controls, r._prev_qpos, self.mocap_pos):
+            if a.dtype != np.float64 or not a.flags["C_CONTIGUOUS"]:
+                raise RuntimeError("a runner buffer is not contiguous float64: the kernel cannot use it")
+        st[Slot.N_BOXES], st[Slot.N_PLANES], st[Slot.N_GMOCAP] = len(self.boxes), len(self.planes), len(self.gmocap)
+        st[Slot.N_WARN], st[Slot.N_MOCAP] = len(self.warn), len(self.mocap_pos)
+        st[Slot.CTRL_EVERY], st[Slot.LOG_EVERY] = r._ctrl_every, r._log_every
+        st[Slot.MODEL], st[Slot.DATA], st[Slot.MJ_STEP] = m._address, d._address, mj_step_address()
+        for slot, a in ((Slot.QPOS, r._qpos_view), (Slot.QVEL, r._qvel_view), (Slot.XFRC, r._xfrc),
+                        (Slot.CONSTS, r._consts), (Slot.CONTROLS, r._controls), (Slot.MOCAP_POS, self.mocap_pos),
+                        (Slot.MOVE_A, self.A), (Slot.MOVE_V, self.V), (Slot.BOXES, self.boxes),
+                        (Slot.PLANES, self.planes), (Slot.GMOCAP, self.gmocap), (Slot.WARN, self.warn),
+                        (Slot.AP, self.ap), (Slot.AP_K, self.ap_k), (Slot.CMD, self.cmd), (Slot.PREV, r._prev_qpos),
+                        (Slot.FLOATS, self.f)):
+            st[slot] = a.ctypes.data
+        f = self.f
+        f[FSlot.DT], f[FSlot.ZMIN] = r._dt, r.scenario.min_altitude_m
+        f[FSlot.GATE_R] = gate.radius_m if gate else 0.0
+        f[FSlot.WIND_E], f[FSlot.WIND_N], f[FSlot.WIND_U] = r._wind
+        self.packed_command = None
+        self.log_data = None
+
+
+def _ap_to_object(ap: np.ndarray, autopilot) -> None:
+    for name, v in zip(AP_FIELDS, ap.tolist()):
+        setattr(autopilot, name, v)
+
+
+def _object_to_ap(autopilot, ap: np.ndarray) -> None:
+    ap[:] = [getattr(autopilot, name) for name in AP_FIELDS]
+
+
+def _python_control(runner, b: _Buffers, n: int, control: bool) -> None:
+    """Step n's control (if ``control``) and log ticks by the reference, the autopilot synced both ways."""
+    st = b.st
+    _ap_to_object(b.ap, runner.autopilot)
+    runner._nchecks = int(st[Slot.NCHECKS])
+    try:
+        s = runner._control() if control and n % runner._ctrl_every == 0 else None
+        if n % runner._log_every == 0:
+            runner._log(s if s is not None else runner._state())
+    finally:
+        _object_to_ap(runner.autopilot, b.ap)
+        st[Slot.NCHECKS] = runner._nchecks
+
+
+def fly(runner, n_end: int) -> None:
+    """``Runner._advance(n_end)`` through the kernel (the runner checked ``eligible``)."""
+    b = getattr(runner, "_loop_buffers", None)
+    if b is None:
+        b = runner._loop_buffers = _Buffers(runner)
+    st, f = b.st, b.f
+    r, opt, log = runner, runner.model.opt, runner.log
+    runner._sync_controls()
+    _object_to_ap(runner.autopilot, b.ap)
+    flags_on = int(opt.disableflags)
+    flags_off = flags_on | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    st[Slot.HAS_GATE] = 1 if (runner.contact_gate is not None and flags_on != flags_off) else 0
+    st[Slot.CONTACTS_ON] = 1
+    st[Slot.NCHECKS] = runner._nchecks
+    st[Slot.WARN_SUM] = int(b.warn.sum())
+    st[Slot.N_END] = n_end
+    st[Slot.RESUME] = 0
+    dt = r._dt
+    # room for every row up to n_end (the log doubles as TrajectoryLog.append would)
+    need = len(log) + (n_end - r.n) // r._log_every + 2
+    while log._data.shape[0] < need:
+        log._data = np.concatenate([log._data, np.empty_like(log._data)])
+    st[Slot.LOG] = log._data.ctypes.data
+    sched = r._schedule
+    try:
+        while True:
+            if r.command is not b.packed_command:
+                pack_command(r.command, b.cmd)
+                b.packed_command = r.command
+            f[FSlot.NEXT_HOOK_T] = r._next_hook_t
+            f[FSlot.NEXT_SCHED_T] = sched[r._sched_i][0] if r._sched_i < len(sched) else math.inf
+            has_hooks = 1 if r._hooks else 0
+            st[Slot.HAS_HOOKS] = has_hooks
+            st[Slot.N] = n0 = r.n
+            st[Slot.LOG_N] = log._n
+            ctrl0 = st[Slot.N_CTRL]
+            status = advance(st)
+            n = r.n = int(st[Slot.N])
+            log._n = int(st[Slot.LOG_N])
+            if st[Slot.N_CTRL] != ctrl0:
+                r._touching = set()   # the compiled control ticks had the collision stage off: no contacts
+            if has_hooks and n > n0:
+                r._prev_t, r._prev_n = (n - 1) * dt, n - 1
+            if status == DONE:
+                return
+            if status == GATE:
+                on = st[Slot.CONTACTS_ON] == 0
+                st[Slot.CONTACTS_ON] = 1 if on else 0
+                opt.disableflags = flags_on if on else flags_off
+                if not on:
+                    runner.contact_gate.n_closed += 1
+            elif status == GROUND:
+                z = float(r._qpos_view[2])
+                zmin = r.scenario.min_altitude_m
+                raise GroundCollision(r.time_s, "z_m", z, f"below min_altitude_m = {zmin} m")
+            elif status == WARNED:   # the reference's post-step, all in Python
+                if r.data.time < (n - 0.5) * dt:
+                    _python_control(r, b, n, True)   # raises SimulationDiverged with MuJoCo's warning
+                if n * dt >= r._next_hook_t - 1e-9 * dt:
+                    r._fire_hooks()
+                _python_control(r, b, n, True)
+            elif status == HOOKS:
+                r._fire_hooks()
+                st[Slot.RESUME] = 1
+            elif status == CONTROL:
+                _python_control(r, b, n, True)
+            else:
+                raise RuntimeError(f"loop_kernel.advance returned status {status!r}")
+    finally:
+        opt.disableflags = flags_on
+        _ap_to_object(b.ap, runner.autopilot)
+        runner._nchecks = int(st[Slot.NCHECKS])

@@ -1,0 +1,257 @@
+"""The runner's physics loop in one compiled call: steps run in numba, Python only where it is needed.
+
+``advance(st)`` does what ``Runner._advance`` does per physics step (the readable reference) for as
+many steps as it can: the straight-line motion of the mocap obstacles, the airframe wrench
+(``uavsim.flight.aero_kernel``), the contact gate's test, the pose kept for hook interpolation,
+``mj_step`` (MuJoCo's C function, called at its address on the bindings' model and data, as
+``sensors.devices.mjc`` does for the ray casts), and at the control and log ticks the state, the
+numeric checks, the autopilot and the log row (``uavsim.flight.flight_math``, the reference's
+floating-point order). It returns to Python, with a status, when Python must act:
+
+=============  ========================================================================================
+``DONE``        step ``n_end`` done
+``GATE``        before a step: the contact gate's answer changed (Python switches the collision stage)
+``GROUND``      before a step: z below the minimum altitude (Python raises ``GroundCollision``)
+``WARNED``      after ``mj_step``: MuJoCo counted a warning (Python finishes the step: its checks raise)
+``HOOKS``       after ``mj_step``: hook ticks are due (Python fires them, then resumes the step here)
+``CONTROL``     at a control tick Python must run: contacts possible (the contact scan), the 10th check
+                (MuJoCo's warnings), a scheduled command, or a numeric check failed (Python raises)
+=============  ========================================================================================
+
+Everything is passed as one int64 vector ``st`` (``Slot``): counters, flags and the addresses of the
+buffers (numpy arrays the runner keeps alive), so that one call costs about a microsecond of
+dispatch. ``Runner(compiled_loop=...)`` selects it; ``tests/flight/test_loop_kernel.py`` checks it
+against the reference bit for bit.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import math
+import os
+
+import mujoco
+import numba
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+from uavsim.flight.aero_kernel import airframe_wrench
+from uavsim.flight.contact_gate import contact_possible
+from uavsim.flight.flight_math import autopilot_update, log_row, state
+
+DONE, GATE, GROUND, WARNED, HOOKS, CONTROL = 1, 2, 3, 4, 5, 6
+
+
+class Slot:
+    """Indices into ``st``."""
+    N, N_END, LOG_N, NCHECKS, CTRL_EVERY, LOG_EVERY, CONTACTS_ON, HAS_HOOKS, HAS_GATE, RESUME = range(10)
+    N_CTRL, N_MOVERS, MOCAP_LO, WARN_SUM, STATUS, N_BOXES, N_PLANES, N_GMOCAP, LOG_CAP, N_WARN = range(10, 20)
+    N_MOCAP = 20
+    # addresses
+    MODEL, DATA, MJ_STEP, QPOS, QVEL, XFRC, CONSTS, CONTROLS, MOCAP_POS, MOVE_A, MOVE_V = range(30, 41)
+    BOXES, PLANES, GMOCAP, WARN, AP, AP_K, CMD, LOG, PREV, FLOATS = range(41, 51)
+    SIZE = 52
+
+
+class FSlot:
+    """Indices into the float64 vector at ``st[Slot.FLOATS]``."""
+    DT, NEXT_HOOK_T, NEXT_SCHED_T, ZMIN, GATE_R, WIND_E, WIND_N, WIND_U = range(8)
+    SIZE = 8
+
+
+# the slots as module constants (numba freezes global ints; it does not read class attributes)
+_S_AP = Slot.AP
+_S_AP_K = Slot.AP_K
+_S_BOXES = Slot.BOXES
+_S_CMD = Slot.CMD
+_S_CONSTS = Slot.CONSTS
+_S_CONTACTS_ON = Slot.CONTACTS_ON
+_S_CONTROLS = Slot.CONTROLS
+_S_CTRL_EVERY = Slot.CTRL_EVERY
+_S_DATA = Slot.DATA
+_S_FLOATS = Slot.FLOATS
+_S_GMOCAP = Slot.GMOCAP
+_S_HAS_GATE = Slot.HAS_GATE
+_S_HAS_HOOKS = Slot.HAS_HOOKS
+_S_LOG = Slot.LOG
+_S_LOG_EVERY = Slot.LOG_EVERY
+_S_LOG_N = Slot.LOG_N
+_S_MJ_STEP = Slot.MJ_STEP
+_S_MOCAP_LO = Slot.MOCAP_LO
+_S_MOCAP_POS = Slot.MOCAP_POS
+_S_MODEL = Slot.MODEL
+_S_MOVE_A = Slot.MOVE_A
+_S_MOVE_V = Slot.MOVE_V
+_S_N = Slot.N
+_S_NCHECKS = Slot.NCHECKS
+_S_N_BOXES = Slot.N_BOXES
+_S_N_CTRL = Slot.N_CTRL
+_S_N_END = Slot.N_END
+_S_N_GMOCAP = Slot.N_GMOCAP
+_S_N_MOCAP = Slot.N_MOCAP
+_S_N_MOVERS = Slot.N_MOVERS
+_S_N_PLANES = Slot.N_PLANES
+_S_N_WARN = Slot.N_WARN
+_S_PLANES = Slot.PLANES
+_S_PREV = Slot.PREV
+_S_QPOS = Slot.QPOS
+_S_QVEL = Slot.QVEL
+_S_RESUME = Slot.RESUME
+_S_WARN = Slot.WARN
+_S_WARN_SUM = Slot.WARN_SUM
+_S_XFRC = Slot.XFRC
+_F_DT = FSlot.DT
+_F_GATE_R = FSlot.GATE_R
+_F_NEXT_HOOK_T = FSlot.NEXT_HOOK_T
+_F_NEXT_SCHED_T = FSlot.NEXT_SCHED_T
+_F_WIND_E = FSlot.WIND_E
+_F_WIND_N = FSlot.WIND_N
+_F_WIND_U = FSlot.WIND_U
+_F_ZMIN = FSlot.ZMIN
+
+_I8P = ir.IntType(8).as_pointer()
+
+
+@intrinsic
+def _f64p(typingctx, addr):
+    sig = types.CPointer(types.float64)(addr)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
+
+    return sig, codegen
+
+
+@intrinsic
+def _i32p(typingctx, addr):
+    sig = types.CPointer(types.int32)(addr)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.IntType(32).as_pointer())
+
+    return sig, codegen
+
+
+@intrinsic
+def _mj_step(typingctx, fn, m, d):
+    """mj_step(m, d) at address fn (pointers as integers)."""
+    sig = types.void(fn, m, d)
+
+    def codegen(context, builder, signature, args):
+        f, mp, dp = args
+        fnty = ir.FunctionType(ir.VoidType(), [_I8P, _I8P])
+        builder.call(builder.inttoptr(f, fnty.as_pointer()), [builder.inttoptr(mp, _I8P), builder.inttoptr(dp, _I8P)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_STEP_ADDR: int | None = None
+
+
+def mj_step_address() -> int:
+    """Address of ``mj_step`` in the bindings' libmujoco (declared ``void mj_step(const mjModel*, mjData*)``)."""
+    global _STEP_ADDR
+    if _STEP_ADDR is None:
+        libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
+        if not libs:
+            raise RuntimeError(f"no libmujoco.so* beside the bindings in {os.path.dirname(mujoco.__file__)}")
+        _STEP_ADDR = ctypes.cast(ctypes.CDLL(libs[0]).mj_step, ctypes.c_void_p).value
+    return _STEP_ADDR
+
+
+@numba.njit(cache=True)
+def _arr(st, slot, n):
+    return numba.carray(_f64p(st[slot]), (n,))
+
+
+@numba.njit(cache=True)
+def _control_and_log(st, f, n, qpos, qvel) -> int:
+    """The control and log ticks of step n (after its hooks); returns CONTROL if Python must run them."""
+    ce, le = st[_S_CTRL_EVERY], st[_S_LOG_EVERY]
+    is_ctrl, is_log = n % ce == 0, n % le == 0
+    if not (is_ctrl or is_log):
+        return 0
+    t = n * f[_F_DT]
+    if is_ctrl and (st[_S_CONTACTS_ON] != 0 or (st[_S_NCHECKS] + 1) % 10 == 0
+                    or f[_F_NEXT_SCHED_T] <= t + 1e-9):
+        return CONTROL
+    s = state(qpos, qvel, f[_F_WIND_E], f[_F_WIND_N], f[_F_WIND_U])
+    ap = _arr(st, _S_AP, 16)
+    if is_ctrl:
+        ok = True
+        for i in range(6):
+            v = s[i]
+            if not math.isfinite(v):
+                ok = False
+        p, q, r = s[9], s[10], s[11]
+        if not (math.isfinite(p) and math.isfinite(q) and math.isfinite(r)):
+            ok = False
+        if not ok or math.sqrt(p * p + q * q + r * r) > 30.0 or s[12] > 100.0:
+            return CONTROL   # the reference raises SimulationDiverged with its message
+        st[_S_NCHECKS] += 1
+        apk = _arr(st, _S_AP_K, 64)   # Autopilot._k, thrust constant, k_motor, the control period
+        autopilot_update(apk, apk[63], s, _arr(st, _S_CMD, 5), ap)
+        c = _arr(st, _S_CONTROLS, 4)
+        c[0], c[1], c[2], c[3] = ap[0], ap[1], ap[2], ap[3]
+        st[_S_N_CTRL] += 1
+    if is_log:
+        k = st[_S_LOG_N]
+        log_row(numba.carray(_f64p(st[_S_LOG] + 8 * 28 * k), (28,)), t, s, ap)
+        st[_S_LOG_N] = k + 1
+    return 0
+
+
+@numba.njit(cache=True)
+def advance(st) -> int:
+    """Step until ``st[N_END]`` or until Python must act (see the module docstring); returns the status."""
+    f = _arr(st, _S_FLOATS, 8)
+    qpos, qvel, xfrc = _arr(st, _S_QPOS, 7), _arr(st, _S_QVEL, 6), _arr(st, _S_XFRC, 6)
+    consts, controls = _arr(st, _S_CONSTS, 44), _arr(st, _S_CONTROLS, 4)
+    nm = st[_S_N_MOVERS]
+    mocap_pos = numba.carray(_f64p(st[_S_MOCAP_POS]), (st[_S_N_MOCAP], 3))
+    A = numba.carray(_f64p(st[_S_MOVE_A]), (nm, 3))
+    V = numba.carray(_f64p(st[_S_MOVE_V]), (nm, 3))
+    boxes = numba.carray(_f64p(st[_S_BOXES]), (st[_S_N_BOXES], 16))
+    planes = numba.carray(_f64p(st[_S_PLANES]), (st[_S_N_PLANES], 7))
+    gmocap = numba.carray(_f64p(st[_S_GMOCAP]), (st[_S_N_GMOCAP], 2))
+    warn = numba.carray(_i32p(st[_S_WARN]), (st[_S_N_WARN],))
+    prev = _arr(st, _S_PREV, 7)
+    dt, zmin, radius = f[_F_DT], f[_F_ZMIN], f[_F_GATE_R]
+    lo = st[_S_MOCAP_LO]
+    n = st[_S_N]
+    if st[_S_RESUME] != 0:   # step n's hooks have run: its control and log ticks
+        st[_S_RESUME] = 0
+        if _control_and_log(st, f, n, qpos, qvel) == CONTROL:
+            return CONTROL
+    while n < st[_S_N_END]:
+        t = n * dt
+        for i in range(nm):
+            for j in range(3):
+                mocap_pos[lo + i, j] = A[i, j] + V[i, j] * t
+        z = airframe_wrench(qpos, qvel, consts, controls, xfrc)
+        if z < zmin:
+            return GROUND
+        if st[_S_HAS_GATE] != 0:
+            possible = contact_possible(qpos, radius, boxes, planes, gmocap, mocap_pos)
+            if possible != (st[_S_CONTACTS_ON] != 0):
+                return GATE
+        if st[_S_HAS_HOOKS] != 0:
+            for i in range(7):
+                prev[i] = qpos[i]
+        _mj_step(st[_S_MJ_STEP], st[_S_MODEL], st[_S_DATA])
+        n += 1
+        st[_S_N] = n
+        w = 0
+        for i in range(warn.shape[0]):
+            w += warn[i]
+        if w != st[_S_WARN_SUM]:
+            st[_S_WARN_SUM] = w
+            return WARNED
+        if n * dt >= f[_F_NEXT_HOOK_T] - 1e-9 * dt:
+            return HOOKS
+        if _control_and_log(st, f, n, qpos, qvel) == CONTROL:
+            return CONTROL
+    return DONE
