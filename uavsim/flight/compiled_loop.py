@@ -54,9 +54,10 @@ class _Buffers:
         self.ap = np.zeros(N_AP)
         self.ap_k = np.array((*r.autopilot._k, r._tk, r.airframe.k_motor_mps, r.autopilot.dt_s), dtype=np.float64)
         self.cmd = np.zeros(5)
-        self.warn = d.warning.number   # a view into mjData (int32)
-        if self.warn.dtype != np.int32 or self.warn.base is None:
-            raise RuntimeError("MjData.warning.number is not an int32 view of the data: the kernel cannot watch it")
+        self.warn = d.warning.number   # a view into mjData: int32 counts, every 8 bytes (after lastinfo)
+        if self.warn.dtype != np.int32 or self.warn.strides != (8,) or \
+                d.warning.lastinfo.ctypes.data != self.warn.ctypes.data - 4:
+            raise RuntimeError("MjData.warning is not (int32 lastinfo, int32 number) pairs: the kernel cannot watch it")
         self.mocap_pos = d.mocap_pos
         if r._pre_step:
             lo, hi, A, V = r._pre_step[0].linear_motion
@@ -80,7 +81,7 @@ class _Buffers:
         for slot, a in ((Slot.QPOS, r._qpos_view), (Slot.QVEL, r._qvel_view), (Slot.XFRC, r._xfrc),
                         (Slot.CONSTS, r._consts), (Slot.CONTROLS, r._controls), (Slot.MOCAP_POS, self.mocap_pos),
                         (Slot.MOVE_A, self.A), (Slot.MOVE_V, self.V), (Slot.BOXES, self.boxes),
-                        (Slot.PLANES, self.planes), (Slot.GMOCAP, self.gmocap), (Slot.WARN, self.warn),
+                        (Slot.PLANES, self.planes), (Slot.GMOCAP, self.gmocap), (Slot.WARN, d.warning.lastinfo),
                         (Slot.AP, self.ap), (Slot.AP_K, self.ap_k), (Slot.CMD, self.cmd), (Slot.PREV, r._prev_qpos),
                         (Slot.FLOATS, self.f)):
             st[slot] = a.ctypes.data
@@ -101,13 +102,13 @@ def _object_to_ap(autopilot, ap: np.ndarray) -> None:
     ap[:] = [getattr(autopilot, name) for name in AP_FIELDS]
 
 
-def _python_control(runner, b: _Buffers, n: int, control: bool) -> None:
-    """Step n's control (if ``control``) and log ticks by the reference, the autopilot synced both ways."""
+def _python_control(runner, b: _Buffers, n: int) -> None:
+    """Step n's control and log ticks (those due) by the reference, the autopilot synced both ways."""
     st = b.st
     _ap_to_object(b.ap, runner.autopilot)
     runner._nchecks = int(st[Slot.NCHECKS])
     try:
-        s = runner._control() if control and n % runner._ctrl_every == 0 else None
+        s = runner._control() if n % runner._ctrl_every == 0 else None
         if n % runner._log_every == 0:
             runner._log(s if s is not None else runner._state())
     finally:
@@ -171,16 +172,18 @@ def fly(runner, n_end: int) -> None:
                 zmin = r.scenario.min_altitude_m
                 raise GroundCollision(r.time_s, "z_m", z, f"below min_altitude_m = {zmin} m")
             elif status == WARNED:   # the reference's post-step, all in Python
-                if r.data.time < (n - 0.5) * dt:
-                    _python_control(r, b, n, True)   # raises SimulationDiverged with MuJoCo's warning
+                if r.data.time < (n - 0.5) * dt:   # MuJoCo reset the data
+                    _ap_to_object(b.ap, r.autopilot)
+                    r._nchecks = int(st[Slot.NCHECKS])
+                    r._control()   # raises SimulationDiverged with MuJoCo's warning
                 if n * dt >= r._next_hook_t - 1e-9 * dt:
                     r._fire_hooks()
-                _python_control(r, b, n, True)
+                _python_control(r, b, n)
             elif status == HOOKS:
                 r._fire_hooks()
                 st[Slot.RESUME] = 1
             elif status == CONTROL:
-                _python_control(r, b, n, True)
+                _python_control(r, b, n)
             else:
                 raise RuntimeError(f"loop_kernel.advance returned status {status!r}")
     finally:

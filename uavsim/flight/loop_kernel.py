@@ -217,7 +217,7 @@ def advance(st) -> int:
     boxes = numba.carray(_f64p(st[_S_BOXES]), (st[_S_N_BOXES], 16))
     planes = numba.carray(_f64p(st[_S_PLANES]), (st[_S_N_PLANES], 7))
     gmocap = numba.carray(_f64p(st[_S_GMOCAP]), (st[_S_N_GMOCAP], 2))
-    warn = numba.carray(_i32p(st[_S_WARN]), (st[_S_N_WARN],))
+    warn = numba.carray(_i32p(st[_S_WARN]), (st[_S_N_WARN], 2))   # mjData.warning: (lastinfo, number) pairs
     prev = _arr(st, _S_PREV, 7)
     dt, zmin, radius = f[_F_DT], f[_F_ZMIN], f[_F_GATE_R]
     lo = st[_S_MOCAP_LO]
@@ -246,7 +246,7 @@ def advance(st) -> int:
         st[_S_N] = n
         w = 0
         for i in range(warn.shape[0]):
-            w += warn[i]
+            w += warn[i, 1]
         if w != st[_S_WARN_SUM]:
             st[_S_WARN_SUM] = w
             return WARNED
