@@ -17,10 +17,13 @@ from __future__ import annotations
 
 import math
 import os
+import re
 
 import mujoco
 import numpy as np
 
+from uavsim import fastpath
+from uavsim.flight import aero_kernel, contact_gate
 from uavsim.flight.errors import GroundCollision
 from uavsim.flight.flight_math import AP_FIELDS, N_AP, pack_command
 from uavsim.flight.loop_kernel import CONTROL, DONE, GATE, GROUND, HOOKS, WARNED, FSlot, Slot, advance, mj_step_address
@@ -37,8 +40,10 @@ def default_on() -> bool:
 
 
 def eligible(runner) -> bool:
-    """Whether the kernel can fly this runner's steps (see the module docstring)."""
+    """Whether the kernel can fly this runner's steps (see the module docstring) and its self-check passed."""
     if not runner.compiled_loop or runner.air is not None or getattr(runner, "_instrumented", False):
+        return False
+    if not FAST.is_on():
         return False
     pre = runner._pre_step
     return len(pre) == 0 or (len(pre) == 1 and getattr(pre[0], "linear_motion", None) is not None)
@@ -190,3 +195,44 @@ def fly(runner, n_end: int) -> None:
         opt.disableflags = flags_on
         _ap_to_object(b.ap, runner.autopilot)
         runner._nchecks = int(st[Slot.NCHECKS])
+
+
+def _check() -> str | None:
+    """None if the kernel may fly here: its compiled parts' own self-checks pass, the installed header declares
+    ``mj_step`` as the kernel calls it, and a probe flight (a schedule, a hook, a planner's command) flown
+    by the kernel is the reference's bit for bit."""
+    for fam in (aero_kernel.FAST, contact_gate.FAST):
+        if not fam.is_on():
+            return f"the {fam.name!r} kernels it runs are off ({fam.state})"
+    header = os.path.join(os.path.dirname(mujoco.__file__), "include", "mujoco", "mujoco.h")
+    try:
+        text = open(header, encoding="utf-8", errors="replace").read()
+    except OSError:
+        return f"MuJoCo {mujoco.__version__}'s header {header} is not installed: mj_step's signature cannot be confirmed"
+    if not re.search(r"MJAPI\s+void\s+mj_step\s*\(\s*const\s+mjModel\s*\*\s*\w*\s*,\s*mjData\s*\*\s*\w*\s*\)\s*;", text):
+        return f"MuJoCo {mujoco.__version__} does not declare void mj_step(const mjModel*, mjData*)"
+    from uavsim.flight.command import Command
+    from uavsim.flight.flight_scenario import FlightScenario
+    from uavsim.flight.runner import Runner
+
+    sc = FlightScenario(duration_s=1.5, wind_mps=(1.0, -0.5, 0.0), commands=(
+        (0.3, Command(airspeed_mps=13.0, course_rad=0.8, altitude_m=103.0)),))
+    logs = []
+    for compiled in (False, True):
+        r = Runner(sc, compiled_loop=False)
+        r.add_hook("planner", 3.0, lambda t, run: setattr(run, "command", Command(
+            airspeed_mps=12.0, turn_rate_radps=-0.1 * t, climb_rate_mps=0.3)) if t > 0.6 else None)
+        r._start()
+        if compiled:
+            fly(r, int(round(sc.duration_s / r.dt_s)))
+        else:
+            r._advance(int(round(sc.duration_s / r.dt_s)))
+        logs.append(r.log.array.copy())
+    if logs[0].shape != logs[1].shape or not np.array_equal(logs[0], logs[1], equal_nan=True):
+        return "a probe flight through the kernel differs from the Python loop's"
+    return None
+
+
+FAST = fastpath.register(
+    "compiled_loop", "the runner's physics loop (mover, wrench, gate, mj_step, state, checks, autopilot, log) in one "
+    "compiled call", "the runner's Python loop", _check, lazy=True)
