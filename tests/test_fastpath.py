@@ -28,13 +28,15 @@ def _families():
 
 def test_every_fast_path_is_registered_and_decided():
     fams = _families()
-    assert {"flight", "contact_gate", "laser", "raycast", "tracking", "fitting", "radar", "mujoco_c_calls"} <= set(fams)
+    assert {"flight", "contact_gate", "laser", "raycast", "tracking", "fitting", "radar", "mujoco_c_calls",
+            "compiled_loop"} <= set(fams)
     for fp in fams.values():
         assert fp.state == "on" or fp.state.startswith("off: "), (fp.name, fp.state)
 
 
 @pytest.mark.parametrize("module", [m for m in FASTPATH_MODULES if m not in ("sensors.devices.mjc",
-                                                                               "sensors.devices.radar")])
+                                                                               "sensors.devices.radar",
+                                                                               "uavsim.flight.compiled_loop")])
 def test_compiled_kernels_equal_their_python_source(module):
     """Whichever path is active: each numba family's probe gives the same outputs compiled and run as
     Python (the comparison its self-check makes), and the bindings are restored afterwards."""

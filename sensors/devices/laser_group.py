@@ -135,6 +135,16 @@ class LaserGroupHook:
             out.extend(sen.detection_from_range(t_s, dist, gid, pose, world))
         return out
 
+    def quiet_test(self) -> dict:
+        """What the compiled physics loop needs to run a tick that sees nothing without calling ``tick``
+        (``uavsim.flight.compiled_loop``): the laser table, the cull geometry, and ``skipped(k)``, which
+        counts k such ticks as ``tick`` would (each member's ``n_measurements``)."""
+        def skipped(k: int) -> None:
+            for h in self.hooks:
+                h.n_measurements += k
+        return {"lasers": self._table, "cull": self._cull, "planes": self._planes, "spheres": self._spheres,
+                "movers": self._movers, "skipped": skipped}
+
     def __call__(self, t_s: float, runner) -> None:
         for d in self.tick(t_s, runner):
             next(h for h in self.hooks if h.sensor.sensor_id == d.sensor_id).pending.append(d)

@@ -233,3 +233,27 @@ def test_shipped_scenario_prefix_is_the_reference_bit_for_bit(name, monkeypatch)
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_scenario_in_full_is_the_reference_bit_for_bit(name, monkeypatch):
     _encounter_both(name, None, monkeypatch)
+
+
+def test_laser_ticks_that_see_nothing_run_in_the_kernel_and_are_counted(monkeypatch):
+    """The laser group's empty ticks (quiet test) run in the kernel: every member counts the same
+    measurements as in the reference loop, the same detections come out, and most ticks never reach Python."""
+    from uavsim.encounter.closed_loop import build
+    from uavsim.encounter.scenario import load_scenario
+    from uavsim.flight.loop_kernel import Slot
+    from uavsim.paths import scenario_path
+
+    s = load_scenario(scenario_path("standard"))
+    out = []
+    for mode in ("python", "compiled"):
+        monkeypatch.setenv("UAVSIM_LOOP", mode)
+        world, runner, loop, _ = build(s)
+        runner.run(4.0)
+        lasers = [h for h in loop.hooks if hasattr(h, "quiet_test")]
+        assert len(lasers) == 1
+        out.append(([m.n_measurements for m in lasers[0].hooks], loop.n_detections, runner.log.array.copy(),
+                    getattr(runner, "_loop_buffers", None)))
+    (na, da, la, _), (nb, db, lb, buf) = out
+    assert na == nb and na[0] == 4 * 388 + 1 and da == db
+    np.testing.assert_array_equal(la, lb)
+    assert buf.st[Slot.L_SKIPPED] > 0.3 * na[0]   # the rest: at steps with a radar or planner tick, or near obstacles

@@ -181,6 +181,8 @@ class ClosedLoop:
             else:
                 track(dets)
 
+        if hasattr(hook, "quiet_test"):   # the compiled loop runs the ticks that see nothing (no detections)
+            tick.quiet_test = hook.quiet_test()
         return tick
 
     def _drop_nonpositive(self, dets: list[Detection]) -> list[Detection]:

@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from uavsim import fastpath
-from uavsim.flight import aero_kernel, contact_gate
+from uavsim.flight import aero_kernel, body_rays, contact_gate
 from uavsim.flight.errors import GroundCollision
 from uavsim.flight.flight_math import AP_FIELDS, N_AP, pack_command
 from uavsim.flight.loop_kernel import CONTROL, DONE, GATE, GROUND, HOOKS, WARNED, FSlot, Slot, advance, mj_step_address
@@ -95,7 +95,36 @@ class _Buffers:
         f[FSlot.GATE_R] = gate.radius_m if gate else 0.0
         f[FSlot.WIND_E], f[FSlot.WIND_N], f[FSlot.WIND_U] = r._wind
         self.packed_command = None
-        self.log_data = None
+        self.quiet_hook = None   # the hook whose empty ticks the kernel runs (``quiet_test``), set by ``fly``
+
+
+def _quiet_hook(runner, b: _Buffers):
+    """The first hook whose callback carries a ``quiet_test`` (``sensors.devices.laser_group.LaserGroupHook``),
+    its geometry in ``st``; None if there is none."""
+    st = b.st
+    for h in runner._hooks:
+        q = getattr(h.callback, "quiet_test", None)
+        if q is None:
+            continue
+        if b.quiet_hook is not h:
+            b.quiet_hook, b.quiet = h, {k: np.ascontiguousarray(q[k], dtype=np.float64)
+                                        for k in ("lasers", "planes", "spheres", "movers")}
+            arrs = b.quiet
+            b.quiet["rot"], b.quiet["rays"] = np.zeros(9), np.zeros((len(arrs["lasers"]), 6))
+            if arrs["lasers"].shape[1:] != (8,) or arrs["planes"].shape[1:] != (6,) or \
+                    arrs["spheres"].shape[1:] != (4,) or arrs["movers"].shape[1:] != (7,):
+                raise ValueError(f"hook {h.name!r}: quiet_test arrays of the wrong shape")
+            for slot, k in ((Slot.L_TABLE, "lasers"), (Slot.L_PLANES, "planes"), (Slot.L_SPHERES, "spheres"),
+                            (Slot.L_MOVERS, "movers"), (Slot.L_ROT, "rot"), (Slot.L_RAYS, "rays")):
+                st[slot] = arrs[k].ctypes.data
+            st[Slot.N_LASERS], st[Slot.N_LPLANES] = len(arrs["lasers"]), len(arrs["planes"])
+            st[Slot.N_LSPHERES], st[Slot.N_LMOVERS] = len(arrs["spheres"]), len(arrs["movers"])
+            st[Slot.L_CULL] = 1 if q["cull"] else 0
+            b.f[FSlot.L_PHASE], b.f[FSlot.L_RATE] = h.phase_s, h.rate_hz
+        st[Slot.L_ON] = 1
+        return h
+    st[Slot.L_ON] = 0
+    return None
 
 
 def _ap_to_object(ap: np.ndarray, autopilot) -> None:
@@ -145,12 +174,22 @@ def fly(runner, n_end: int) -> None:
         log._data = np.concatenate([log._data, np.empty_like(log._data)])
     st[Slot.LOG] = log._data.ctypes.data
     sched = r._schedule
+    qh = _quiet_hook(r, b)
     try:
         while True:
             if r.command is not b.packed_command:
                 pack_command(r.command, b.cmd)
                 b.packed_command = r.command
-            f[FSlot.NEXT_HOOK_T] = r._next_hook_t
+            if qh is None:
+                f[FSlot.NEXT_HOOK_T] = r._next_hook_t
+            else:   # the other hooks' next tick; the quiet hook's schedule
+                nxt = math.inf
+                for h in r._hooks:
+                    if h is not qh and h.t_next < nxt:
+                        nxt = h.t_next
+                f[FSlot.NEXT_HOOK_T] = nxt
+                st[Slot.L_K], f[FSlot.L_T] = qh.k, qh.t_next
+                skipped0 = int(st[Slot.L_SKIPPED])
             f[FSlot.NEXT_SCHED_T] = sched[r._sched_i][0] if r._sched_i < len(sched) else math.inf
             has_hooks = 1 if r._hooks else 0
             st[Slot.HAS_HOOKS] = has_hooks
@@ -164,6 +203,10 @@ def fly(runner, n_end: int) -> None:
                 r._touching = set()   # the compiled control ticks had the collision stage off: no contacts
             if has_hooks and n > n0:
                 r._prev_t, r._prev_n = (n - 1) * dt, n - 1
+            if qh is not None and st[Slot.L_SKIPPED] != skipped0:
+                qh.k, qh.t_next = int(st[Slot.L_K]), float(f[FSlot.L_T])
+                r._next_hook_t = qh.t_next if qh.t_next < nxt else nxt
+                qh.callback.quiet_test["skipped"](int(st[Slot.L_SKIPPED]) - skipped0)
             if status == DONE:
                 return
             if status == GATE:
@@ -201,7 +244,7 @@ def _check() -> str | None:
     """None if the kernel may fly here: its compiled parts' own self-checks pass, the installed header declares
     ``mj_step`` as the kernel calls it, and a probe flight (a schedule, a hook, a planner's command) flown
     by the kernel is the reference's bit for bit."""
-    for fam in (aero_kernel.FAST, contact_gate.FAST):
+    for fam in (aero_kernel.FAST, contact_gate.FAST, body_rays.FAST):
         if not fam.is_on():
             return f"the {fam.name!r} kernels it runs are off ({fam.state})"
     header = os.path.join(os.path.dirname(mujoco.__file__), "include", "mujoco", "mujoco.h")

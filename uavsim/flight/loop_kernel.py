@@ -13,7 +13,9 @@ floating-point order). It returns to Python, with a status, when Python must act
 ``GATE``        before a step: the contact gate's answer changed (Python switches the collision stage)
 ``GROUND``      before a step: z below the minimum altitude (Python raises ``GroundCollision``)
 ``WARNED``      after ``mj_step``: MuJoCo counted a warning (Python finishes the step: its checks raise)
-``HOOKS``       after ``mj_step``: hook ticks are due (Python fires them, then resumes the step here)
+``HOOKS``       after ``mj_step``: hook ticks are due (Python fires them, then resumes the step here); the
+                ticks of a hook with a *quiet test* (a laser group: rays fixed to the airframe) whose rays
+                reach no bounding volume see nothing, and are counted here instead
 ``CONTROL``     at a control tick Python must run: contacts possible (the contact scan), the 10th check
                 (MuJoCo's warnings), a scheduled command, or a numeric check failed (Python raises)
 =============  ========================================================================================
@@ -38,6 +40,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from uavsim.flight.aero_kernel import airframe_wrench
+from uavsim.flight.body_rays import laser_tick_geometry
 from uavsim.flight.contact_gate import contact_possible
 from uavsim.flight.flight_math import autopilot_update, log_row, state
 
@@ -49,16 +52,19 @@ class Slot:
     N, N_END, LOG_N, NCHECKS, CTRL_EVERY, LOG_EVERY, CONTACTS_ON, HAS_HOOKS, HAS_GATE, RESUME = range(10)
     N_CTRL, N_MOVERS, MOCAP_LO, WARN_SUM, STATUS, N_BOXES, N_PLANES, N_GMOCAP, LOG_CAP, N_WARN = range(10, 20)
     N_MOCAP = 20
+    # a hook with a quiet test (rays fixed to the airframe, uavsim.flight.body_rays): its schedule and geometry
+    L_ON, L_K, L_SKIPPED, N_LASERS, N_LPLANES, N_LSPHERES, N_LMOVERS, L_CULL = range(21, 29)
     # addresses
     MODEL, DATA, MJ_STEP, QPOS, QVEL, XFRC, CONSTS, CONTROLS, MOCAP_POS, MOVE_A, MOVE_V = range(30, 41)
     BOXES, PLANES, GMOCAP, WARN, AP, AP_K, CMD, LOG, PREV, FLOATS = range(41, 51)
-    SIZE = 52
+    L_TABLE, L_PLANES, L_SPHERES, L_MOVERS, L_ROT, L_RAYS = range(51, 57)
+    SIZE = 60
 
 
 class FSlot:
     """Indices into the float64 vector at ``st[Slot.FLOATS]``."""
-    DT, NEXT_HOOK_T, NEXT_SCHED_T, ZMIN, GATE_R, WIND_E, WIND_N, WIND_U = range(8)
-    SIZE = 8
+    DT, NEXT_HOOK_T, NEXT_SCHED_T, ZMIN, GATE_R, WIND_E, WIND_N, WIND_U, L_T, L_PHASE, L_RATE = range(11)
+    SIZE = 12
 
 
 # the slots as module constants (numba freezes global ints; it does not read class attributes)
@@ -110,6 +116,24 @@ _F_WIND_E = FSlot.WIND_E
 _F_WIND_N = FSlot.WIND_N
 _F_WIND_U = FSlot.WIND_U
 _F_ZMIN = FSlot.ZMIN
+
+_S_L_ON = Slot.L_ON
+_S_L_K = Slot.L_K
+_S_L_SKIPPED = Slot.L_SKIPPED
+_S_N_LASERS = Slot.N_LASERS
+_S_N_LPLANES = Slot.N_LPLANES
+_S_N_LSPHERES = Slot.N_LSPHERES
+_S_N_LMOVERS = Slot.N_LMOVERS
+_S_L_CULL = Slot.L_CULL
+_S_L_TABLE = Slot.L_TABLE
+_S_L_PLANES = Slot.L_PLANES
+_S_L_SPHERES = Slot.L_SPHERES
+_S_L_MOVERS = Slot.L_MOVERS
+_S_L_ROT = Slot.L_ROT
+_S_L_RAYS = Slot.L_RAYS
+_F_L_T = FSlot.L_T
+_F_L_PHASE = FSlot.L_PHASE
+_F_L_RATE = FSlot.L_RATE
 
 _I8P = ir.IntType(8).as_pointer()
 
@@ -205,6 +229,37 @@ def _control_and_log(st, f, n, qpos, qvel) -> int:
 
 
 @numba.njit(cache=True)
+def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
+    """Whether hook ticks due at step n need Python: the runner's test (``Runner._advance``: n dt >= the next
+    tick - 1e-9 dt), except that due ticks of the quiet-test hook alone whose rays all miss every bounding
+    volume (``laser_tick_geometry``'s mask 0: the tick would see nothing) are counted and passed here."""
+    nxt_py = f[_F_NEXT_HOOK_T]   # the next tick of the other hooks
+    on = st[_S_L_ON] != 0
+    nxt = f[_F_L_T] if on and f[_F_L_T] < nxt_py else nxt_py
+    if not n * dt >= nxt - 1e-9 * dt:
+        return False
+    t_lim = n * dt + 1e-9 * dt   # Runner._fire_hooks' bound
+    if not on or nxt_py <= t_lim:
+        return True
+    nl = st[_S_N_LASERS]
+    table = numba.carray(_f64p(st[_S_L_TABLE]), (nl, 8))
+    planes = numba.carray(_f64p(st[_S_L_PLANES]), (st[_S_N_LPLANES], 6))
+    spheres = numba.carray(_f64p(st[_S_L_SPHERES]), (st[_S_N_LSPHERES], 4))
+    movers = numba.carray(_f64p(st[_S_L_MOVERS]), (st[_S_N_LMOVERS], 7))
+    rot, rays = _arr(st, _S_L_ROT, 9), numba.carray(_f64p(st[_S_L_RAYS]), (nl, 6))
+    while f[_F_L_T] <= t_lim:
+        mask = laser_tick_geometry(f[_F_L_T], (n - 1) * dt, n * dt, prev, qpos, table, st[_S_L_CULL] != 0, planes,
+                                   spheres, movers, rot, rays)
+        if mask != 0:
+            return True   # a ray to cast (or a tick outside the step): the hook's own tick in Python
+        k = st[_S_L_K] + 1
+        st[_S_L_K] = k
+        f[_F_L_T] = f[_F_L_PHASE] + k / f[_F_L_RATE]
+        st[_S_L_SKIPPED] += 1
+    return False
+
+
+@numba.njit(cache=True)
 def advance(st) -> int:
     """Step until ``st[N_END]`` or until Python must act (see the module docstring); returns the status."""
     f = _arr(st, _S_FLOATS, 8)
@@ -250,7 +305,7 @@ def advance(st) -> int:
         if w != st[_S_WARN_SUM]:
             st[_S_WARN_SUM] = w
             return WARNED
-        if n * dt >= f[_F_NEXT_HOOK_T] - 1e-9 * dt:
+        if _hooks_need_python(st, f, n, dt, prev, qpos):
             return HOOKS
         if _control_and_log(st, f, n, qpos, qvel) == CONTROL:
             return CONTROL
