@@ -31,6 +31,10 @@ standard ones plus obstacles drawn (fixed seed) in a 600 m x 1200 m x 100 m
 box about the route, spheres of 1-3 m radius, half static and half moving
 at up to 15 m/s, none within 40 m of the start.
 
+The runner flies its steps in the compiled loop (``uavsim.flight.compiled_loop``, the default); the
+standard encounter is also flown by the runner's Python loop, the reference (``UAVSIM_LOOP=python``), and
+the ratio printed. The stage-timer run always uses the Python loop (timers need Python around each stage).
+
 After the standard encounter, JSBSim's C172 flies alone in the same process
 (``experiments.jsbsim_reference``, when JSBSim is installed: ``pip install
 ".[bench]"``) and the ratio of the two real-time factors is printed: the
@@ -114,6 +118,22 @@ def measure(s: Scenario, repeats: int) -> dict[str, Any]:
     }
 
 
+def reference_loop(s: Scenario, repeats: int) -> dict[str, Any]:
+    """Real-time factors (best of ``repeats``, wall and CPU) of ``s`` flown by the runner's Python loop
+    (``UAVSIM_LOOP=python``: ``uavsim.flight.compiled_loop``'s reference), no stage timers."""
+    old = os.environ.get("UAVSIM_LOOP")
+    os.environ["UAVSIM_LOOP"] = "python"
+    try:
+        runs = [run_encounter(s, record=False, profile=False) for _ in range(repeats)]
+    finally:
+        if old is None:
+            del os.environ["UAVSIM_LOOP"]
+        else:
+            os.environ["UAVSIM_LOOP"] = old
+    return {"rtf_best": max(r.sim_time_s / r.wall_time_s for r in runs),
+            "rtf_cpu": max(r.sim_time_s / r.cpu_time_s for r in runs)}
+
+
 def print_measurement(m: dict[str, Any]) -> None:
     print(f"\n{m['scenario']}: {m['obstacles']} obstacles, {m['sim_time_s']:.0f} s simulated, "
           f"{m['physics_steps']} physics steps, {m['detections']} detections, {m['tracks_created']} tracks "
@@ -151,6 +171,10 @@ def run(out_dir: str | Path | None = None, quick: bool = False, repeats: int = 3
     line = jsbsim_reference.ratio_line("standard encounter", std["rtf_best"], std["rtf_cpu"], ref)
     if line:
         print(line + " (target >= 1 x)")
+    results["standard_python_loop"] = ref_loop = reference_loop(base, repeats)
+    print(f"same encounter by the runner's Python loop (UAVSIM_LOOP=python, the reference; bit-identical results): "
+          f"best {ref_loop['rtf_best']:.1f} x wall, {ref_loop['rtf_cpu']:.1f} x CPU; the compiled loop is "
+          f"{std['rtf_cpu'] / ref_loop['rtf_cpu']:.2f} x faster (CPU)")
     # what the shape fitting costs: the same encounter with the fitter at 1 Hz and without it
     for label, path, value in (("fitting_1hz", "shape_fitting.rate_hz", 1.0),
                                ("no_fitting", "shape_fitting.enabled", False)):

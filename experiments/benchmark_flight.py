@@ -11,7 +11,9 @@ CPU second of this process.  On a shared machine the best of the repeats is
 the least disturbed wall-clock figure.  ``--turbulence`` flies the same in Dryden turbulence of that
 intensity (``uavsim.flight.turbulence``, rotational terms on); the default, none, is still air. Then
 JSBSim's C172 flying alone in the same process (``experiments.jsbsim_reference``, when JSBSim is
-installed) and the ratio of the two, the figure that does not depend on the machine.
+installed) and the ratio of the two, the figure that does not depend on the machine. The runner flies in its
+compiled loop (``uavsim.flight.compiled_loop``, the default, where the flight allows: not in turbulence);
+the same flight by its Python loop (the reference) follows, with its ratio.
 """
 
 from __future__ import annotations
@@ -38,9 +40,9 @@ def scenario(duration_s: float, physics_dt_s: float = 0.005, control_rate_hz: fl
 
 
 def measure(duration_s: float = 300.0, physics_dt_s: float = 0.005, control_rate_hz: float = 50.0,
-            turbulence: str = "none") -> dict:
+            turbulence: str = "none", compiled_loop: bool | None = None) -> dict:
     sc = scenario(duration_s, physics_dt_s, control_rate_hz, turbulence)
-    runner = Runner(sc)
+    runner = Runner(sc, compiled_loop=compiled_loop)
     c0, t0 = time.process_time(), time.perf_counter()
     runner.run()
     wall = time.perf_counter() - t0
@@ -62,6 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"flight core benchmark: aerosonde4, physics dt {args.physics_dt} s (Euler), control {args.control_rate:g} Hz, "
           f"log {args.control_rate:g} Hz, {args.duration:g} s simulated per repeat, 1 process, turbulence "
           f"{args.turbulence}")
+    t0 = time.process_time()
+    measure(5.0, args.physics_dt, args.control_rate, args.turbulence)   # untimed: loads (or compiles) the kernels
+    print(f"  warm-up flight (loads the numba kernels and the compiled loop's self-check; compiles them once per "
+          f"install): {time.process_time() - t0:.2f} s CPU")
     res = []
     for i in range(args.repeats):
         r = measure(args.duration, args.physics_dt, args.control_rate, args.turbulence)
@@ -77,6 +83,13 @@ def main(argv: list[str] | None = None) -> int:
     line = jsbsim_reference.ratio_line("flight core", best["rtf"], max(r["rtf_cpu"] for r in res), ref)
     if line:
         print(line + " (target >= 3 x)")
+    py = [measure(args.duration, args.physics_dt, args.control_rate, args.turbulence, compiled_loop=False)
+          for _ in range(args.repeats)]
+    print(f"same flight by the runner's Python loop (the reference, bit-identical log): best "
+          f"{max(r['rtf'] for r in py):.0f}x real time, {max(r['rtf_cpu'] for r in py):.0f}x per CPU second")
+    line = jsbsim_reference.ratio_line("Python loop", max(r["rtf"] for r in py), max(r["rtf_cpu"] for r in py), ref)
+    if line:
+        print(line)
     return 0
 
 
