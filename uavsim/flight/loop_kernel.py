@@ -231,23 +231,26 @@ def _control_and_log(st, f, n, qpos, qvel) -> int:
 @numba.njit(cache=True)
 def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
     """Whether hook ticks due at step n need Python: the runner's test (``Runner._advance``: n dt >= the next
-    tick - 1e-9 dt), except that due ticks of the quiet-test hook alone whose rays all miss every bounding
-    volume (``laser_tick_geometry``'s mask 0: the tick would see nothing) are counted and passed here."""
+    tick - 1e-9 dt), except that due ticks of the quiet-test hook whose rays all miss every bounding volume
+    (``laser_tick_geometry``'s mask 0: the tick would see nothing) are counted and passed here, those before
+    any other hook's tick of this step (later ones follow that hook in Python, as in the reference)."""
     nxt_py = f[_F_NEXT_HOOK_T]   # the next tick of the other hooks
     on = st[_S_L_ON] != 0
     nxt = f[_F_L_T] if on and f[_F_L_T] < nxt_py else nxt_py
     if not n * dt >= nxt - 1e-9 * dt:
         return False
     t_lim = n * dt + 1e-9 * dt   # Runner._fire_hooks' bound
-    if not on or nxt_py <= t_lim:
+    if not on:
         return True
+    py_due = nxt_py <= t_lim   # then only the quiet ticks before every other tick are run here (in time order,
+    # no other hook has run before them in the reference either); the rest go to Python
     nl = st[_S_N_LASERS]
     table = numba.carray(_f64p(st[_S_L_TABLE]), (nl, 8))
     planes = numba.carray(_f64p(st[_S_L_PLANES]), (st[_S_N_LPLANES], 6))
     spheres = numba.carray(_f64p(st[_S_L_SPHERES]), (st[_S_N_LSPHERES], 4))
     movers = numba.carray(_f64p(st[_S_L_MOVERS]), (st[_S_N_LMOVERS], 7))
     rot, rays = _arr(st, _S_L_ROT, 9), numba.carray(_f64p(st[_S_L_RAYS]), (nl, 6))
-    while f[_F_L_T] <= t_lim:
+    while f[_F_L_T] <= t_lim and not (py_due and f[_F_L_T] >= nxt_py):
         mask = laser_tick_geometry(f[_F_L_T], (n - 1) * dt, n * dt, prev, qpos, table, st[_S_L_CULL] != 0, planes,
                                    spheres, movers, rot, rays)
         if mask != 0:
@@ -256,7 +259,7 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
         st[_S_L_K] = k
         f[_F_L_T] = f[_F_L_PHASE] + k / f[_F_L_RATE]
         st[_S_L_SKIPPED] += 1
-    return False
+    return py_due
 
 
 @numba.njit(cache=True)
