@@ -257,3 +257,21 @@ def test_laser_ticks_that_see_nothing_run_in_the_kernel_and_are_counted(monkeypa
     assert na == nb and na[0] == 4 * 388 + 1 and da == db
     np.testing.assert_array_equal(la, lb)
     assert buf.st[Slot.L_SKIPPED] > 0.3 * na[0]   # the rest: at steps with a radar or planner tick, or near obstacles
+
+
+def test_without_a_gate_or_with_contacts_off_the_kernel_is_the_reference():
+    """No contact gate (every control tick's contact scan in Python) and a model with contacts disabled
+    (no scan needed): both the reference's flight bit for bit."""
+    def no_gate(c):
+        r = _mast_world(c)
+        r.contact_gate = None
+        return r
+
+    def contacts_off(c):
+        r = _mast_world(c)
+        r.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        return r
+    _, contacts, *_ = _both(no_gate)
+    assert contacts and contacts[0][1] == "bird"
+    _, contacts, *_ = _both(contacts_off)
+    assert contacts == []

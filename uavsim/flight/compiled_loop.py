@@ -162,7 +162,7 @@ def fly(runner, n_end: int) -> None:
     flags_on = int(opt.disableflags)
     flags_off = flags_on | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     st[Slot.HAS_GATE] = 1 if (runner.contact_gate is not None and flags_on != flags_off) else 0
-    st[Slot.CONTACTS_ON] = 1
+    st[Slot.CONTACTS_ON] = 0 if flags_on == flags_off else 1   # the model's own flags may have contacts off
     st[Slot.NCHECKS] = runner._nchecks
     st[Slot.WARN_SUM] = int(b.warn.sum())
     st[Slot.N_END] = n_end
