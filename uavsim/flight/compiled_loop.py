@@ -240,6 +240,15 @@ def fly(runner, n_end: int) -> None:
         runner._nchecks = int(st[Slot.NCHECKS])
 
 
+_RUNNER: list = []
+
+
+def register_runner(runner_class) -> None:
+    """uavsim.flight.runner hands its Runner over for the probe flight of ``_check`` (the runner imports
+    this module, so this module may not import it)."""
+    _RUNNER[:] = [runner_class]
+
+
 def _check() -> str | None:
     """None if the kernel may fly here: its compiled parts' own self-checks pass, the installed header declares
     ``mj_step`` as the kernel calls it, and a probe flight (a schedule, a hook, a planner's command) flown
@@ -256,7 +265,10 @@ def _check() -> str | None:
         return f"MuJoCo {mujoco.__version__} does not declare void mj_step(const mjModel*, mjData*)"
     from uavsim.flight.command import Command
     from uavsim.flight.flight_scenario import FlightScenario
-    from uavsim.flight.runner import Runner
+
+    Runner = _RUNNER[0] if _RUNNER else None
+    if Runner is None:
+        return "uavsim.flight.runner is not imported (it registers its Runner for this probe)"
 
     sc = FlightScenario(duration_s=1.5, wind_mps=(1.0, -0.5, 0.0), commands=(
         (0.3, Command(airspeed_mps=13.0, course_rad=0.8, altitude_m=103.0)),))

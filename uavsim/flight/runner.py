@@ -497,3 +497,6 @@ class Runner:
     def write_csv(self, out_dir) -> "Path":
         """Write ``out_dir/trajectory.csv``; returns its path."""
         return self.log.write_csv(out_dir)
+
+
+compiled_loops.register_runner(Runner)
