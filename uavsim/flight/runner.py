@@ -6,19 +6,17 @@ Each physics step (dt = scenario.physics_dt_s):
 2. aerodynamic force/moment and thrust (``uavsim.flight.aero_kernel``) from the state, surfaces and
    air (the constant wind, or ``uavsim.flight.air``'s moving air), written to ``data.xfrc_applied`` of
    the airframe body (world-frame force at the COM and world-frame torque);
-3. ``mujoco.mj_step``; the step counter n (an int) gives time n * dt exactly;
-4. hooks whose tick times t_k = phase_s + k / rate_hz (k an int, no
-   accumulated float drift) fall in (t_{n-1}, t_n], in time order, called as
-   ``cb(t_k, runner)``; ``runner.pose_at(t_k)`` interpolates the pose within the
-   step (position linear, orientation slerp);
-5. every control period: ground/contact/divergence checks, the command
-   schedule, the autopilot (which reads ``runner.command``, so planner hooks
-   steer by setting it);
+3. ``mujoco.mj_step``; the step counter n (an int) gives time n * dt exactly (``compiled_loop``: 1-6 compiled);
+4. hooks whose tick times t_k = phase_s + k / rate_hz (k an int, no accumulated float drift) fall in
+   (t_{n-1}, t_n], in time order, called as ``cb(t_k, runner)``; ``runner.pose_at(t_k)`` interpolates
+   the pose within the step (position linear, orientation slerp);
+5. every control period: ground/contact/divergence checks, the command schedule, the autopilot
+   (which reads ``runner.command``, so planner hooks steer by setting it);
 6. every log period: one row of the trajectory log.
 
-Nothing here draws random numbers but the moving air's turbulence (its own generator,
-``uavsim.flight.air.air_seed`` of the flight's SeedSequence); ``spawn_rng()`` hands components
-generators spawned from the scenario's SeedSequence, so the same seed gives the same log bit for bit.
+Nothing here draws random numbers but the moving air's turbulence (its own generator, ``air.air_seed``
+of the flight's SeedSequence); ``spawn_rng()`` hands components generators spawned from the
+scenario's SeedSequence, so the same seed gives the same log bit for bit.
 """
 
 from __future__ import annotations
