@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import os
 
-from experiments.report import study_parser
-
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy is imported (BLAS reads it at load)
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import math  # noqa: E402
@@ -24,6 +22,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from experiments.report import study_parser  # noqa: E402
 from sensors.shapes.clustering import euclidean_clusters  # noqa: E402
 from sensors.shapes.fitting import FitConfig, fit_superellipsoid  # noqa: E402
 from sensors.shapes.reconstruction import LidarReconstructor  # noqa: E402

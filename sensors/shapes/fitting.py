@@ -127,7 +127,7 @@ __all__ = ["FitConfig", "FitResult", "fit_superellipsoid", "OnlineShapeFitter", 
 def fit_superellipsoid(points, origins, config: FitConfig | None = None,
                        init: Superellipsoid | None = None, seed: int = 0, scan_ids=None,
                        hit_residual: str | None = None, misses=None, silhouette=None,
-                       estimate_only: bool = False) -> FitResult:
+                       estimate_only: bool = False, extra_starts: int = 0) -> FitResult:
     """Fit a superellipsoid to returns ``points`` (N, 3) cast from ``origins`` (N, 3) or (3,).
 
     ``init``: warm start (e.g. the previous fit of the same obstacle; its
@@ -151,7 +151,9 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
     = (origins (K, 3), unit directions (K, 3), sigma (K,) [m]) replaces the
     silhouette rays inferred from one beam spacing per scan. With
     ``estimate_only`` the safe-depth refit and the coverage margin are
-    skipped: ``shape`` is the best estimate.
+    skipped: ``shape`` is the best estimate. ``extra_starts`` (cold fits): up to 3 more starts of the
+    free class (the start box turned 45 deg, rounder and boxier exponents); the lowest cost of the free
+    starts is the free class's fit (default 0: the single start of the point-cloud path).
     """
     if _FAST.state is None:
         _FAST.is_on()   # the compiled kernels' self-check, once per process (uavsim.fastpath)
@@ -201,6 +203,7 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
         starts = [(th_init, circular)]
     else:
         starts = list(zip(_cold_starts(prob, pts, org, cfg), (False, True)))
+        starts += [(th, False) for th in _extra_starts(starts[0][0], cfg)[:max(0, int(extra_starts))]]
     sols = []
     nfev = 0
     for th0, round_section in starts:
@@ -210,6 +213,8 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
         sol = _solve(prob, th0, lb, ub)
         nfev += sol.nfev
         sols.append((sol, round_section))
+    if len(sols) > 2:  # several free starts: the free class's fit is the lowest cost of them
+        sols = [min((s_ for s_ in sols if not s_[1]), key=lambda s_: s_[0].cost), sols[1]]
     # model selection (BIC): the circular section (p = q = 1, a = b) has two parameters less
     penalty = math.log(prob.n_hit)
     best, round_section = min(sols, key=lambda sr: sr[0].cost - (penalty if sr[1] else 0.0))
@@ -287,6 +292,19 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
                      coverage_margin_rel=float(margin), hit_residual=prob.hit_mode,
                      round_section=bool(round_section), class_evidence=float(evidence),
                      alternative=alternative, covariance_data=cov_data)
+
+
+def _extra_starts(th0: np.ndarray, cfg: FitConfig) -> list[np.ndarray]:
+    """More free-class starts about the first one: the box turned 45 deg (its two horizontal extents
+    averaged), rounder (p = q = r = 2) and boxier (8) exponents."""
+    lo, hi = cfg.exponent_bounds
+    turned = th0.copy()
+    turned[6] += math.pi / 4
+    turned[3:5] = np.mean(th0[3:5])
+    rounder, boxier = th0.copy(), th0.copy()
+    rounder[7:] = np.clip(2.0, lo, hi)
+    boxier[7:] = np.clip(8.0, lo, hi)
+    return [turned, rounder, boxier]
 
 
 def warm_up() -> None:

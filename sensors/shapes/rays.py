@@ -16,9 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from sensors.shapes import rays_kernel
 from sensors.shapes.fit_problem import signed_distance_local
 
-__all__ = ["RaySet", "border_silhouette", "ray_penetration_m", "ray_penetration_many"]
+__all__ = ["RaySet", "border_silhouette", "ray_penetration_m", "ray_penetration_many", "ray_penetration_many_numpy"]
 
 
 @dataclass(frozen=True)
@@ -185,7 +186,24 @@ def ray_penetration_m(center, yaw_rad: float, sizes, exps, origins, dirs, length
 def ray_penetration_many(centers, yaw_rad: float, sizes, exps, origins, dirs, lengths, samples: int = 16,
                          refine: int = 8) -> np.ndarray:
     """``ray_penetration_m`` of the same rays into K shapes at once (one yaw): centres, sizes, exponents
-    (K, 3) -> depths (K, N) [m]."""
+    (K, 3) -> depths (K, N) [m]. Compiled (``rays_kernel.penetration_kn``; its reference is
+    ``ray_penetration_many_numpy``)."""
+    if rays_kernel.FAST.state is None:
+        rays_kernel.FAST.is_on()  # the compiled kernels' self-check, once per process (uavsim.fastpath)
+    org = np.asarray(origins, float).reshape(-1, 3)
+    return rays_kernel.penetration_kn(np.ascontiguousarray(np.asarray(centers, float).reshape(-1, 3)),
+                                      math.cos(yaw_rad), math.sin(yaw_rad),
+                                      np.ascontiguousarray(np.asarray(sizes, float).reshape(-1, 3)),
+                                      np.ascontiguousarray(np.asarray(exps, float).reshape(-1, 3)),
+                                      np.ascontiguousarray(org),
+                                      np.ascontiguousarray(np.asarray(dirs, float).reshape(-1, 3)),
+                                      np.ascontiguousarray(np.asarray(lengths, float).reshape(-1)),
+                                      int(samples), int(refine))
+
+
+def ray_penetration_many_numpy(centers, yaw_rad: float, sizes, exps, origins, dirs, lengths, samples: int = 16,
+                               refine: int = 8) -> np.ndarray:
+    """The vectorised numpy reference of ``ray_penetration_many`` (the same sampling, to rounding)."""
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     K = len(centers)

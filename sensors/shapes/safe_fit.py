@@ -21,18 +21,27 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    (sigma_c: the centre's std along the axis, z = ``coverage_sigmas``; gap:
    the median hit-to-miss gap [m] of the silhouette rays bounding that axis,
    f = ``gap_fraction``: the Gauss-Newton covariance does not hold where in
-   its gap an edge lies); the exponents become p + z sigma_p, r + z sigma_r
-   (a superellipsoid with larger exponents and the same axes contains the
+   its gap an edge lies), the gap divided by max(sin angle(view, axis),
+   ``min_sin_gap``): along an axis the rays run nearly along, a gap across
+   them is that much longer (the back edge of a top face seen from theta
+   above lies anywhere in gap / sin theta; measured on 60 frontal trials per
+   noise level: coverage share 0.95 -> 0.98 at sigma 0.07 m, 0.92 -> 0.97 at
+   0.2 m); the exponents become p + z sigma_p, r + z sigma_r (a
+   superellipsoid with larger exponents and the same axes contains the
    smaller-exponent one).
 4. **Unobserved axes** are grown on the sides the hits do not reach (the far
    side of a hidden depth), keeping the seen face in place, up to the prior
    size limit ``max_semi_axis_m`` (or ``size_bounds_m[1]`` without one) or
-   until a ray would enter the shape deeper than the tolerance. Variants
-   (the margins with the safe, the estimate's and rounder exponents, the
-   bare estimate; each in the fitted and the line-of-sight yaw) are ranked
-   by the share they hold of the estimate and of the estimate grown to the
-   size limit, then by volume. Status: *bounded* (by "free space" or the
-   "prior") or *unbounded* (no limit but the size bound).
+   until a ray would enter the shape deeper than the tolerance (the size
+   ladder searched by bisection). Variants (the margins with the safe, the
+   estimate's and rounder exponents, rounder in r or in p = q only, the bare
+   estimate; each in the fitted and the line-of-sight yaw, a turned one also
+   with its seen extents widened to the estimate's extent across its axes)
+   are ranked: one some rung of which free space accepts first, then the
+   share they hold of the estimate and of the estimate grown to the size
+   limit, then volume. Status: *bounded* (by "free space" or the "prior")
+   or *unbounded* (no limit but the size bound). The observed axes' margins
+   a kept variant lacks are then tried again on it (as in step 3).
 5. **Model choice**: a class whose estimate a miss enters deeper than the
    tolerance gives way to the other class's fit if that one is entered
    less; when the round / boxy evidence is within
@@ -45,9 +54,13 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    up to 3 sigma before its return; ``ray_penetration_m``, an upper bound of
    the depth, tested at 0.85 of the tolerance for its sampling). An estimate
    entered deeper (its free-space rows are soft) is first shrunk (down to
-   0.6 x) until none is; each observed axis's margin is tried whole and
-   symmetric, whole on its far side, then scaled back. ``max_penetration_m``
-   reports the deepest entry left.
+   0.6 x) until none is; failing that the base is the box of the hits (in
+   the estimate's yaw, the hits' principal axis or the line of sight; the
+   estimate's or rounder exponents; up to 0.6 x), e.g. a bar seen from above
+   fitted as a disc. Each observed axis's margin is tried whole and
+   symmetric, whole on its far side, then scaled back. The final shape is
+   checked with 48 + 8 samples per ray and shrunk about its centre (down to
+   0.5 x) if still entered deeper than 0.95 x the tolerance. ``max_penetration_m`` reports the deepest entry left.
 """
 
 from __future__ import annotations
@@ -60,9 +73,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from sensors.shapes.fit_config import FitConfig, FitResult
-from sensors.shapes.fit_problem import _fibonacci_sphere, signed_distance_local
 from sensors.shapes.fitting import fit_superellipsoid
-from sensors.shapes.rays import RaySet, border_silhouette, ray_penetration_m, ray_penetration_many
+from sensors.shapes.rays import RaySet, border_silhouette
+from sensors.shapes.safe_steps import (
+    _DENSE,
+    _axis_gaps,
+    _Constraints,
+    _entry,
+    _grow_hidden,
+    _hits_box,
+    _margins,
+    _shape,
+    _surface,
+    _turned_sizes,
+)
 from uavsim.world.superellipsoid import Superellipsoid, superellipsoid_volume
 
 __all__ = ["SafetyConfig", "AxisBound", "SafeFit", "fit_rays", "OnlineRayFitter"]
@@ -82,6 +106,8 @@ class SafetyConfig:
     growth_iterations: int = 16  # steps of the size ladder of an unobserved axis
     gap_fraction: float = 0.5  # margin floor: this fraction of the median silhouette gap [m]
     view_align_max_deg: float = 20.0  # a hidden horizontal axis is also tried along the view within this
+    min_sin_gap: float = 0.2  # a gap's projection on an axis along the rays: gap / max(sin angle, this)
+    extra_cold_starts: int = 0  # more free-class starts of a cold estimate (fit_superellipsoid extra_starts)
 
     def __post_init__(self) -> None:
         def bad(name, value, what):
@@ -92,11 +118,15 @@ class SafetyConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 bad(name, v, "a finite number >= 0")
+        if not (math.isfinite(self.min_sin_gap) and 0 < self.min_sin_gap <= 1):
+            bad("min_sin_gap", self.min_sin_gap, "a number in (0, 1]")
         if not (math.isfinite(self.observed_rel_std) and self.observed_rel_std > 0):
             bad("observed_rel_std", self.observed_rel_std, "a finite number > 0 (std of a log size)")
         m = self.max_semi_axis_m
         if m is not None and not (math.isfinite(m) and m > 0):
             bad("max_semi_axis_m", m, "None or a finite size > 0 (m)")
+        if not (isinstance(self.extra_cold_starts, int) and 0 <= self.extra_cold_starts <= 3):
+            bad("extra_cold_starts", self.extra_cold_starts, "an integer in 0..3")
         if not (isinstance(self.growth_iterations, int) and self.growth_iterations >= 1):
             bad("growth_iterations", self.growth_iterations, "an integer >= 1")
 
@@ -125,177 +155,6 @@ class SafeFit:
     n_misses: int
 
 
-def _shape(center, yaw, sizes, exps) -> Superellipsoid:
-    return Superellipsoid(float(sizes[0]), float(sizes[1]), float(sizes[2]), float(exps[0]), float(exps[0]),
-                          float(exps[2]), center_m=tuple(float(v) for v in center), yaw_rad=float(yaw))
-
-
-class _Constraints:
-    """The free space: misses over their length, hit rays up to 3 sigma before the return."""
-
-    def __init__(self, rays: RaySet, sigma: float, tol_m: float) -> None:
-        h = rays.hit
-        self.o, self.d = rays.origins[~h], rays.directions[~h]
-        self.t = np.full(len(self.o), rays.max_range_m)
-        back = rays.ranges[h] - 3.0 * sigma
-        self.ends = (rays.origins[h] + rays.directions[h] * back[:, None])[back > 0]
-        self.tol = tol_m
-        self.test_tol = 0.85 * tol_m  # allowance for the fast sampling of the depth (ray_penetration_m)
-
-    def keep_near(self, center, yaw: float, half_m) -> None:
-        """Keep only the rays that cross the box of half sizes ``half_m`` about ``center`` (obstacle axes):
-        the candidates all lie inside it."""
-        pen = ray_penetration_m(center, yaw, half_m, np.full(3, 1e3), self.o, self.d, self.t, samples=1, refine=0)
-        k = pen > 0
-        self.o, self.d, self.t = self.o[k], self.d[k], self.t[k]
-        loc = np.abs(_local(self.ends, center, yaw))
-        self.ends = self.ends[np.all(loc < np.asarray(half_m), axis=1)]
-
-    def depth(self, center, yaw, sizes, exps) -> float:
-        """Deepest entry [m]: misses over their length; a hit ray at its end (3 sigma before the return:
-        the segment enters the shape there at the most, so its deepest point is its end)."""
-        pen = ray_penetration_m(center, yaw, sizes, exps, self.o, self.d, self.t, samples=10, refine=6)
-        worst = float(np.max(pen)) if len(pen) else 0.0
-        if len(self.ends):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                d = np.nan_to_num(signed_distance_local(_local(self.ends, center, yaw), np.asarray(sizes),
-                                                        np.asarray(exps)), nan=-float(np.max(sizes)))
-            worst = max(worst, float(-np.min(d)))
-        return worst
-
-    def depth_many(self, centers, yaw, sizes, exps) -> np.ndarray:
-        """``depth`` of K candidate shapes (centres, sizes, exponents (K, 3)) -> (K,) [m]."""
-        centers, sizes, exps = (np.asarray(v, float) for v in (centers, sizes, exps))
-        worst = np.zeros(len(centers))
-        if len(self.o):
-            worst = np.max(ray_penetration_many(centers, yaw, sizes, exps, self.o, self.d, self.t, samples=6,
-                                                refine=4), axis=1)
-        if len(self.ends):
-            loc = np.stack([_local(self.ends, c, yaw) for c in centers])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                d = signed_distance_local(loc, sizes[:, None, :], exps[:, None, :])
-            d = np.where(np.isnan(d), -np.max(sizes, axis=1)[:, None], d)
-            worst = np.maximum(worst, -np.min(d, axis=1))
-        return worst
-
-    def first_ok(self, centers, yaw, sizes, exps, batch: int = 1) -> int:
-        """Index of the first candidate no ray enters deeper than the tolerance (-1: none); the first
-        ``batch`` tested alone (they usually pass), the rest together."""
-        for sl in (slice(0, batch), slice(batch, None)):
-            if not len(centers[sl]):
-                continue
-            ok = np.flatnonzero(self.depth_many(centers[sl], yaw, sizes[sl], exps[sl]) <= self.test_tol)
-            if len(ok):
-                return (sl.start or 0) + int(ok[0])
-        return -1
-
-
-def _local(points, center, yaw):
-    c, s = math.cos(yaw), math.sin(yaw)
-    v = np.asarray(points) - np.asarray(center)
-    return np.column_stack([v[:, 0] * c + v[:, 1] * s, -v[:, 0] * s + v[:, 1] * c, v[:, 2]])
-
-
-_LADDER = [(1.0, False), (1.0, True), (0.75, False), (0.75, True), (0.5, False), (0.5, True), (0.25, False),
-           (0.25, True), (0.0, False)]  # (share of the margin, on the far side only) in order of preference
-
-
-def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exps):
-    """Step 3 with step 6: the observed axes' margins that let no ray in (module docstring).
-
-    Each axis's margin add = grown - sizes is tried whole and symmetric, whole on the far side (the seen
-    face stays, the far one moves 2 add), then scaled back (``_LADDER``), one axis at a time; the
-    exponent margin is dropped if the estimate with it already lets a ray in. Returns (centre, sizes,
-    exponents)."""
-    add_full = grown - sizes
-
-    def cand(lam, one):
-        add = lam * add_full
-        return center + rot @ np.where(one, far * add, 0.0), sizes + add
-
-    lam, one = np.ones(3), np.zeros(3, bool)
-    c1, s1 = cand(lam, one)
-    c0, s0 = cand(np.zeros(3), one)
-    first = cons.first_ok([c1, c0], yaw, [s1, s0], [safe_exps, safe_exps])
-    if first == 0:
-        return c1, s1, safe_exps
-    if first < 0:
-        safe_exps = exps.copy()  # the exponent margin itself lets a ray in: the estimate's exponents
-    lam[:] = 0.0
-    for i in np.flatnonzero(observed):
-        cands = []
-        for share, far_only in _LADDER:
-            lv, ov = lam.copy(), one.copy()
-            lv[i], ov[i] = share, far_only
-            cands.append((lv, ov))
-        placed = [cand(lv, ov) for lv, ov in cands]
-        k = cons.first_ok([p[0] for p in placed], yaw, [p[1] for p in placed], [safe_exps] * len(placed))
-        if k >= 0:
-            lam, one = cands[k]
-    c, s_ = cand(lam, one)
-    return c, s_, safe_exps
-
-
-_SURFACE_DIRS = _fibonacci_sphere(200)
-
-
-def _entry(cons, shape: Superellipsoid) -> float:
-    """Deepest entry [m] of the constraint rays into ``shape``."""
-    return cons.depth(np.array(shape.center_m), shape.yaw_rad, shape.sizes_m, shape.exponents)
-
-
-def _surface(center, sizes, exps, yaw) -> np.ndarray:
-    """200 world points on the surface of a shape (Fibonacci normals)."""
-    sh = _shape(center, yaw, sizes, exps)
-    return sh.to_world(sh.surface_points_local(_SURFACE_DIRS))
-
-
-def _axis_gaps(sil, center, yaw, sizes) -> np.ndarray:
-    """Per local axis, the median silhouette sigma [m] (its gap / sqrt(12)) of the silhouette rays bounding
-    that axis (the axis of the largest normalised coordinate of the ray's closest approach):
-    each direction's own beam spacing. An axis no silhouette ray bounds takes the median of all."""
-    so, sd, ss = sil
-    if len(ss) == 0:
-        return np.zeros(3)
-    o = _local(so, center, yaw)
-    c_, s_ = math.cos(yaw), math.sin(yaw)
-    d = np.column_stack([sd[:, 0] * c_ + sd[:, 1] * s_, -sd[:, 0] * s_ + sd[:, 1] * c_, sd[:, 2]])
-    u0, du = o / sizes, d / sizes
-    t = -np.sum(u0 * du, axis=1) / np.sum(du * du, axis=1)
-    axis = np.argmax(np.abs(u0 + t[:, None] * du), axis=1)
-    out = np.full(3, float(np.median(ss)))
-    for j in range(3):
-        if np.sum(axis == j) >= 3:
-            out[j] = float(np.median(ss[axis == j]))
-    return out
-
-
-def _grow_hidden(cons, points, center, yaw, sizes, exps, i, cap, steps):
-    """Grow axis ``i`` on the side(s) the hits do not reach (the seen face stays) along a geometric
-    ladder from ``cap`` down to its size; the largest rung no ray enters too deep (``cons`` None: the
-    shape at the cap). Returns (centre, sizes, exponents, reached the cap, yaw)."""
-    c_, s_ = math.cos(yaw), math.sin(yaw)
-    rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
-    loc = (points - center) @ rot
-    half = 0.5 * sizes[i]
-    seen = np.array([np.max(loc[:, i]) >= sizes[i] - half, np.min(loc[:, i]) <= -sizes[i] + half])
-    side = (1.0 if not seen[0] else -1.0) if not np.all(seen) else 0.0  # 0: both sides, symmetric
-
-    def trial(new):
-        s2 = sizes.copy()
-        s2[i] = new
-        return center + rot[:, i] * side * (new - sizes[i]), s2
-
-    if cons is None:  # the shape grown to the cap, free space not asked
-        c2, s2 = trial(cap)
-        return c2, s2, exps, True, yaw
-    placed = [trial(v) for v in np.exp(np.linspace(math.log(cap), math.log(sizes[i]), steps + 1))]
-    k = cons.first_ok([p[0] for p in placed], yaw, [p[1] for p in placed], [exps] * len(placed),
-                      batch=len(placed))
-    c2, s2 = placed[k if k >= 0 else -1]
-    return c2, s2, exps, k == 0, yaw
-
-
 def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig | None = None,
              safety: SafetyConfig | None = None, init: Superellipsoid | None = None, seed: int = 0,
              scan_ids=None, hit_residual: str | None = None, silhouette_cache: dict | None = None) -> SafeFit:
@@ -318,16 +177,17 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
         raise ValueError(f"fit_rays.ranges has {int(np.sum(h))} returns: need at least 5")
     sigma = cfg.range_sigma_m
     sil, near = border_silhouette(rays, sigma, cache=silhouette_cache)
-    fit = fit_superellipsoid(rays.points, rays.origins[h], cfg, init=init, seed=seed, scan_ids=rays.scan_ids[h],
+    hits = rays.points
+    fit = fit_superellipsoid(hits, rays.origins[h], cfg, init=init, seed=seed, scan_ids=rays.scan_ids[h],
                              hit_residual=hit_residual, misses=near if len(near[0]) else None,
-                             silhouette=sil, estimate_only=True)
+                             silhouette=sil, estimate_only=True, extra_starts=saf.extra_cold_starts)
     est = fit.estimate
     cons = _Constraints(rays, sigma, saf.miss_tolerance_sigmas * sigma)
     alt = fit.alternative
     if alt is not None and _entry(cons, est) > cons.test_tol and _entry(cons, alt) < _entry(cons, est):
         # the selected class's estimate lets a miss in (a model choice may not make a fit unsafe): the
         # other class's, refitted from itself (its own covariance), if the free space says it is better
-        refit = fit_superellipsoid(rays.points, rays.origins[h], cfg, init=alt, seed=seed,
+        refit = fit_superellipsoid(hits, rays.origins[h], cfg, init=alt, seed=seed,
                                    scan_ids=rays.scan_ids[h], misses=near if len(near[0]) else None,
                                    silhouette=sil, estimate_only=True)
         if _entry(cons, refit.estimate) < _entry(cons, est):
@@ -368,6 +228,10 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
         safe_exps = np.maximum(safe_exps, np.minimum(alt.exponents, hi_e))
     # the silhouette's own floor: an edge lies anywhere in the gap between its last hit and first miss
     floor = saf.gap_fraction * math.sqrt(12.0) * _axis_gaps(sil, center, yaw, sizes)
+    # a gap across the line of sight is longer along an axis the rays run nearly along (the back edge of
+    # a top face seen from a few degrees above: gap / sin(elevation)), up to 1 / min_sin_gap times
+    sin_view = np.sqrt(np.maximum(1.0 - ((view / (np.linalg.norm(view) + 1e-12)) @ rot) ** 2, 0.0))
+    floor = floor / np.maximum(sin_view, saf.min_sin_gap)
     add = np.maximum(sizes * np.expm1(z * std_log) + z * cen_std, floor)
     grown = sizes + np.where(observed, add, 0.0)
     far = -np.sign(view @ rot)  # per local axis, the side away from the sensor
@@ -383,14 +247,31 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
         k = cons.first_ok([center] * len(shrink), yaw, [sizes * f for f in shrink], [exps] * len(shrink), batch=5)
         if k >= 0:
             sizes = sizes * shrink[k]
-            grown = sizes + np.where(observed, add, 0.0)
         else:
-            cons.test_tol = cons.depth(center, yaw, sizes, exps) + 1e-9
+            # the estimate itself is wrong where free space says so (e.g. a bar seen from above fitted as a
+            # disc): the safe shape is built on the box of the hits instead (module docstring, step 6)
+            fb = _hits_box(cons, hits, center, yaw, exps, view, lo_e)
+            if fb is not None:
+                center, yaw, sizes, exps = fb
+                safe_exps = np.maximum(safe_exps, exps) if np.all(safe_exps >= exps) else exps.copy()
+                c_, s_ = math.cos(yaw), math.sin(yaw)
+                rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
+                far = -np.sign(view @ rot)
+                far[far == 0] = 1.0
+            else:
+                cons.test_tol = cons.depth(center, yaw, sizes, exps) + 1e-9
+        grown = sizes + np.where(observed, add, 0.0)
+    est_center, base_yaw = center.copy(), yaw  # the base the margins grow (the estimate, or the hits' box)
     center, out, safe_exps = _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exps)
     # unobserved axes: grow the sides the hits do not reach, up to free space or the size limit
     axes = []
-    base_surface = _surface(np.array(est.center_m), sizes, exps, est.yaw_rad)
-    est_center = np.array(est.center_m)
+    base_surface = _surface(est_center, sizes, exps, base_yaw)
+    # the seen face of a hidden depth moves this much towards the sensor (its range noise and, across the
+    # face, its yaw's uncertainty), where free space lets it
+    yaw_std = math.sqrt(max(float(cov[6, 6]), 0.0)) if not fit.round_section else 0.0
+    front = z * sigma + math.tan(min(z * yaw_std, 0.2)) * float(np.max(sizes[:2]))
+    n_grown = 0  # hidden axes grown so far (the bare-estimate variant is tried for the first one only:
+    # for a later one it would drop the earlier one's growth)
     for i in range(3):
         if observed[i]:
             axes.append(AxisBound("observed", float(out[i]), float(std_log[i]), "data"))
@@ -402,37 +283,72 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
         # with the margins and the safe exponents, then (if free space stops it) with the estimate's
         # exponents, rounder ones (half-way to the lower bound: a boxy corner may be what the rays beside
         # it cut) and with the estimate itself: the variant reaching the largest volume is kept
-        variants = [(center, out, safe_exps), (center, out, exps), (center, out, 0.5 * (exps + lo_e)),
-                    (est_center, sizes, exps)]
+        rounder = 0.5 * (exps + lo_e)
+        variants = [(center, out, safe_exps), (center, out, exps), (center, out, rounder),
+                    (center, out, np.array([safe_exps[0], safe_exps[1], rounder[2]])),
+                    (center, out, np.array([rounder[0], rounder[1], safe_exps[2]]))]
+        if n_grown == 0:
+            variants.append((est_center, sizes, exps))
+        n_grown += 1
         yaws = [yaw] if view_yaw is None else [yaw, view_yaw]
         # what a variant should hold: the estimate, and the estimate grown to the size limit behind its
         # seen face (in each yaw tried): the share of those surface points held ranks the variants,
         # then the volume
-        wanted = [base_surface] + [_surface(*_grow_hidden(None, rays.points, est_center, vy, sizes, exps, i, cap, 0)[:3],
-                                            vy) for vy in yaws]
+        wanted = [base_surface] + [_surface(*_grow_hidden(None, hits, est_center, vy, sizes, exps, i, cap, 0,
+                                                          front=front)[:3], vy) for vy in yaws]
         wanted = np.vstack(wanted)
         best = None
+        tried = []
         for (vc, vs, ve), vy in ((v, y) for v in variants for y in yaws):
-            got = _grow_hidden(cons, rays.points, vc, vy, vs, ve, i, cap, saf.growth_iterations)
+            if vy != yaw:  # turned: the seen extents also as the estimate's extents across the new axes
+                wide = _turned_sizes(base_surface, vc, vy, vs, sizes, i)
+                if np.any(wide > vs):
+                    tried.append((vc, wide, ve, vy))
+            tried.append((vc, vs, ve, vy))
+        for vc, vs, ve, vy in tried:
+            got = _grow_hidden(cons, hits, vc, vy, vs, ve, i, cap, saf.growth_iterations, front=front)
             held = float(np.mean(_shape(got[0], got[4], got[1], got[2]).gamma(wanted) <= 1.0 + 1e-6))
-            rank = (round(held, 2), superellipsoid_volume(*got[1], got[2][0], got[2][1], got[2][2]))
+            # a variant free space rejects even at its smallest rung ranks last
+            rank = (got[5], round(held, 2), superellipsoid_volume(*got[1], got[2][0], got[2][1], got[2][2]))
             if best is None or rank > best[0]:
                 best = (rank, *got)
             if got[3] and held >= 0.995:
                 break  # at the size limit holding all that is wanted: the first such variant is kept
-        _, center, out, safe_exps, at_cap, yaw = best
+        _, center, out, safe_exps, at_cap, yaw, _ok = best
         if at_cap:
             status = ("bounded", "prior") if saf.max_semi_axis_m is not None else ("unbounded", "size bound")
         else:
             status = ("bounded", "free space")
         axes.append(AxisBound(status[0], float(out[i]), float(std_log[i]), status[1]))
+    if n_grown and np.any(observed):
+        # the variant kept may lack the observed axes' margins (free space stopped the grown ones): they
+        # are tried again on it, as far as free space lets them (step 3 on the grown shape)
+        c_, s_ = math.cos(yaw), math.sin(yaw)
+        rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
+        far = -np.sign(view @ rot)
+        far[far == 0] = 1.0
+        target = np.where(observed, np.maximum(out, grown), out)
+        if np.any(target > out):
+            center, out, safe_exps = _margins(cons, center, rot, yaw, out, target, observed, far, safe_exps,
+                                              safe_exps)
+    # the final check, sampled densely (a long grazing chord can slip between the search's samples): a
+    # shape still entered deeper than the tolerance is shrunk about its centre until none is
+    entered = cons.depth(center, yaw, out, safe_exps, samples=_DENSE[0], refine=_DENSE[1])
+    if entered > 0.95 * cons.tol:
+        for f in np.linspace(0.98, 0.5, 25):
+            entered = cons.depth(center, yaw, out * f, safe_exps, samples=_DENSE[0], refine=_DENSE[1])
+            if entered <= 0.95 * cons.tol:
+                out = out * f
+                break
+        else:
+            entered = cons.depth(center, yaw, out, safe_exps, samples=_DENSE[0], refine=_DENSE[1])
     axes = [dataclasses.replace(ax, size_m=float(out[j])) for j, ax in enumerate(axes)]
     shape = _shape(center, yaw, out, safe_exps)
     estimate = est
     if init is not None:
         shape = dataclasses.replace(shape, velocity_mps=init.velocity_mps)
     return SafeFit(shape=shape, estimate=estimate, axes=tuple(axes), fit=fit,
-                   max_penetration_m=cons.depth(center, yaw, out, safe_exps), time_s=time.process_time() - t0,
+                   max_penetration_m=entered, time_s=time.process_time() - t0,
                    n_hits=int(np.sum(h)), n_misses=int(np.sum(~h)))
 
 

@@ -158,3 +158,74 @@ def test_a_narrow_boxy_face_seen_end_on_is_covered_whatever_class_is_chosen(sigm
     assert score_shapes(truth, fit.shape, 20000, 0).coverage > 0.95
     depth_axis = int(np.argmax(np.abs(fit.shape.rotation.T @ np.array([1.0, 0.0, 0.0]))[:2]))
     assert fit.axes[depth_axis].status == "bounded"
+
+
+def test_an_estimate_free_space_refutes_is_replaced_by_the_box_of_the_hits():
+    # a 9 m x 1 m bar seen from 35 deg above, and a wrong estimate of it: a 4.5 m disc (the study's failure
+    # case). No shrink of the disc clears the misses beside the bar; the hits' box in the bar's principal
+    # axis does, and holds the hits
+    from sensors.shapes.rays import RaySet
+    from sensors.shapes.safe_steps import _Constraints, _hits_box
+
+    truth = _truth(4.5, 0.5, 0.9, p=6.0, r=6.0, yaw=0.5)
+    origin = np.array([-49.0, 2.0, 135.0])
+    sigma = 0.07
+    d, r = cast_beams(truth, origin, 200, sigma, np.random.default_rng(1), "azel", 1.0)
+    rays = RaySet.build(origin, d, r, 200.0)
+    cons = _Constraints(rays, sigma, 3.0 * sigma)
+    centre = np.array(truth.center_m)
+    disc = (np.array([4.5, 4.5, 0.9]), np.array([1.0, 1.0, 6.0]))
+    assert cons.depth(centre, 0.0, *disc) > 3.0 * sigma
+    assert cons.depth(centre, 0.0, 0.6 * disc[0], disc[1]) > 3.0 * sigma
+    view = origin - centre
+    box = _hits_box(cons, rays.points, centre, 0.0, disc[1], view, 1.0)
+    assert box is not None
+    c, yaw, sizes, exps = box
+    assert cons.depth(c, yaw, sizes, exps) <= 0.85 * 3.0 * sigma
+    assert abs(math.remainder(yaw - 0.5, math.pi)) < math.radians(5)  # the bar's own axis
+    grown = Superellipsoid(*(1.3 * sizes), exps[0], exps[1], exps[2], center_m=tuple(c), yaw_rad=yaw)
+    assert np.mean(grown.contains(rays.points)) > 0.9
+
+
+def test_more_cold_starts_never_raise_the_free_class_cost():
+    from sensors.shapes.fitting import fit_superellipsoid
+
+    truth = _truth(0.7, 2.8, 0.6, p=5.0, r=3.0, yaw=0.9)
+    origin = np.array([-45.0, 40.0, 108.0])
+    d, r = cast_beams(truth, origin, 200, 0.2, np.random.default_rng(8), "gnomonic", 2.0)
+    h = np.isfinite(r)
+    pts = origin + d[h] * r[h, None]
+    cfg = FitConfig(range_sigma_m=0.2)
+    one = fit_superellipsoid(pts, origin, cfg, estimate_only=True, misses=(np.tile(origin, (int((~h).sum()), 1)),
+                             d[~h], np.full(int((~h).sum()), 200.0)))
+    more = fit_superellipsoid(pts, origin, cfg, estimate_only=True, extra_starts=3,
+                              misses=(np.tile(origin, (int((~h).sum()), 1)), d[~h], np.full(int((~h).sum()), 200.0)))
+    assert not one.round_section and not more.round_section  # (both keep the free class here)
+    assert more.cost <= one.cost + 1e-12
+    # the point-cloud path (no extra starts) is untouched by the option's default
+    a = fit_superellipsoid(pts, origin, cfg)
+    b = fit_superellipsoid(pts, origin, cfg, extra_starts=0)
+    assert a.shape == b.shape and a.cost == b.cost
+
+
+def test_a_top_face_seen_at_a_grazing_angle_gets_its_depth_margin_along_the_rays():
+    # a boxy 4.4 x 3.2 x 2.5 m obstacle seen nearly frontally from 13 deg below (2:1 az/el grid, sigma 0.2):
+    # its bottom face makes the depth "observed", but the bottom face's back edge lies anywhere in a gap that
+    # is gap / sin(13 deg) long along the depth; with the gap taken across the rays only, 2 of these 6
+    # seeds covered less than 0.95 (0.89, 0.945)
+    truth = Superellipsoid(2.2, 1.6, 1.25, 6.0, 6.0, 6.0, center_m=(0.0, 0.0, 100.0), yaw_rad=0.3)
+    el, az = math.radians(-13.0), 0.3 + math.radians(1.0)
+    origin = np.array(truth.center_m) + 60 * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az),
+                                                       math.sin(el)])
+    for seed in range(6):
+        d, r = cast_beams(truth, origin, 200, 0.2, np.random.default_rng(seed), "azel", 2.0)
+        fit = fit_rays(origin, d, r, 200.0, FitConfig(range_sigma_m=0.2), SafetyConfig(max_semi_axis_m=5.0))
+        assert score_shapes(truth, fit.shape, 20000, 0).coverage > 0.95, seed
+        assert fit.max_penetration_m <= 3.0 * 0.2
+
+
+def test_new_safety_settings_name_the_field_on_bad_input():
+    with pytest.raises(ValueError, match="SafetyConfig.min_sin_gap"):
+        SafetyConfig(min_sin_gap=0.0)
+    with pytest.raises(ValueError, match="SafetyConfig.extra_cold_starts"):
+        SafetyConfig(extra_cold_starts=4)

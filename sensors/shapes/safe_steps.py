@@ -1,0 +1,270 @@
+"""The steps of the safe fit (``safe_fit.fit_rays``): the free-space constraints, the observed axes'
+margins, the growth of hidden axes and the fallback base (thesis eq. 4.40 model; see the ``safe_fit``
+module docstring for the order and the reasons)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sensors.shapes import rays_kernel
+from sensors.shapes.fit_problem import _fibonacci_sphere
+from sensors.shapes.rays import RaySet, ray_penetration_m, ray_penetration_many
+from uavsim.world.superellipsoid import Superellipsoid
+
+__all__: list[str] = []  # the safe fit's internals (``safe_fit`` imports them by name)
+
+
+def _shape(center, yaw, sizes, exps) -> Superellipsoid:
+    return Superellipsoid(float(sizes[0]), float(sizes[1]), float(sizes[2]), float(exps[0]), float(exps[0]),
+                          float(exps[2]), center_m=tuple(float(v) for v in center), yaw_rad=float(yaw))
+
+
+class _Constraints:
+    """The free space: misses over their length, hit rays up to 3 sigma before the return."""
+
+    def __init__(self, rays: RaySet, sigma: float, tol_m: float) -> None:
+        h = rays.hit
+        self.o, self.d = rays.origins[~h], rays.directions[~h]
+        self.t = np.full(len(self.o), rays.max_range_m)
+        back = rays.ranges[h] - 3.0 * sigma
+        self.ends = (rays.origins[h] + rays.directions[h] * back[:, None])[back > 0]
+        self.tol = tol_m
+        self.test_tol = 0.85 * tol_m  # allowance for the fast sampling of the depth (ray_penetration_m)
+        self.last_bad = -1  # the ray that rejected the last candidate (``first_ok_ladder`` tries it first)
+
+    def keep_near(self, center, yaw: float, half_m) -> None:
+        """Keep only the rays that cross the box of half sizes ``half_m`` about ``center`` (obstacle axes):
+        the candidates all lie inside it."""
+        pen = ray_penetration_m(center, yaw, half_m, np.full(3, 1e3), self.o, self.d, self.t, samples=1, refine=0)
+        k = pen > 0
+        self.o, self.d, self.t = self.o[k], self.d[k], self.t[k]
+        self.last_bad = -1
+        loc = np.abs(_local(self.ends, center, yaw))
+        self.ends = self.ends[np.all(loc < np.asarray(half_m), axis=1)]
+
+    def depth(self, center, yaw, sizes, exps, samples: int = 10, refine: int = 6) -> float:
+        """Deepest entry [m]: misses over their length; a hit ray at its end (3 sigma before the return:
+        the segment enters the shape there at the most, so its deepest point is its end)."""
+        pen = ray_penetration_m(center, yaw, sizes, exps, self.o, self.d, self.t, samples=samples, refine=refine)
+        worst = float(np.max(pen)) if len(pen) else 0.0
+        if len(self.ends):
+            worst = max(worst, float(self._ends_depth(np.asarray(center, float)[None], yaw,
+                                                      np.asarray(sizes, float)[None], np.asarray(exps, float)[None])[0]))
+        return worst
+
+    def _ends_depth(self, centers, yaw, sizes, exps) -> np.ndarray:
+        """Deepest entry [m] (K,) of the hit-ray ends into K shapes (compiled, ``rays_kernel``)."""
+        return rays_kernel.points_depth_k(np.ascontiguousarray(centers.reshape(-1, 3)), math.cos(yaw),
+                                          math.sin(yaw), np.ascontiguousarray(sizes.reshape(-1, 3)),
+                                          np.ascontiguousarray(exps.reshape(-1, 3)), np.ascontiguousarray(self.ends))
+
+    def depth_many(self, centers, yaw, sizes, exps) -> np.ndarray:
+        """``depth`` of K candidate shapes (centres, sizes, exponents (K, 3)) -> (K,) [m]."""
+        centers, sizes, exps = (np.asarray(v, float) for v in (centers, sizes, exps))
+        worst = np.zeros(len(centers))
+        if len(self.o):
+            worst = np.max(ray_penetration_many(centers, yaw, sizes, exps, self.o, self.d, self.t, samples=6,
+                                                refine=4), axis=1)
+        if len(self.ends):
+            worst = np.maximum(worst, self._ends_depth(centers, yaw, sizes, exps))
+        return worst
+
+    def first_ok(self, centers, yaw, sizes, exps, batch: int = 1) -> int:
+        """Index of the first candidate no ray enters deeper than the tolerance (-1: none); the first
+        ``batch`` tested alone (they usually pass), the rest together."""
+        for sl in (slice(0, batch), slice(batch, None)):
+            if not len(centers[sl]):
+                continue
+            ok = np.flatnonzero(self.depth_many(centers[sl], yaw, sizes[sl], exps[sl]) <= self.test_tol)
+            if len(ok):
+                return (sl.start or 0) + int(ok[0])
+        return -1
+
+
+    def first_ok_ladder(self, centers, yaw, sizes, exps) -> int:
+        """``first_ok`` of a ladder of shapes from the largest down, by bisection: the first rung alone,
+        then (if free space rejects it and accepts the last) halving the interval (a larger rung of the
+        same growth is taken to be entered at least as deep)."""
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        ex = np.ascontiguousarray(exps, dtype=float)
+
+        def ok(k):  # early exit at the first ray entering too deep (the last such ray tried first)
+            c, s = np.ascontiguousarray(centers[k], dtype=float), np.ascontiguousarray(sizes[k], dtype=float)
+            if len(self.o):
+                j = rays_kernel.first_deeper(c, cy, sy, s, ex, self.o, self.d, self.t, 6, 4, self.test_tol,
+                                             self.last_bad)
+                if j >= 0:
+                    self.last_bad = j
+                    return False
+            return not len(self.ends) or self._ends_depth(c[None], yaw, s[None], ex[None])[0] <= self.test_tol
+
+        n = len(centers)
+        if ok(0):
+            return 0
+        if n == 1 or not ok(n - 1):
+            return -1
+        lo, hi = 0, n - 1  # lo rejected, hi accepted
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if ok(mid):
+                hi = mid
+            else:
+                lo = mid
+        return hi
+
+
+def _local(points, center, yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    v = np.asarray(points) - np.asarray(center)
+    return np.column_stack([v[:, 0] * c + v[:, 1] * s, -v[:, 0] * s + v[:, 1] * c, v[:, 2]])
+
+
+_LADDER = [(1.0, False), (1.0, True), (0.75, False), (0.75, True), (0.5, False), (0.5, True), (0.25, False),
+           (0.25, True), (0.0, False)]  # (share of the margin, on the far side only) in order of preference
+
+
+def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exps):
+    """Step 3 with step 6: the observed axes' margins that let no ray in (module docstring).
+
+    Each axis's margin add = grown - sizes is tried whole and symmetric, whole on the far side (the seen
+    face stays, the far one moves 2 add), then scaled back (``_LADDER``), one axis at a time; the
+    exponent margin is dropped if the estimate with it already lets a ray in. Returns (centre, sizes,
+    exponents)."""
+    add_full = grown - sizes
+
+    def cand(lam, one):
+        add = lam * add_full
+        return center + rot @ np.where(one, far * add, 0.0), sizes + add
+
+    lam, one = np.ones(3), np.zeros(3, bool)
+    c1, s1 = cand(lam, one)
+    c0, s0 = cand(np.zeros(3), one)
+    first = cons.first_ok([c1, c0], yaw, [s1, s0], [safe_exps, safe_exps])
+    if first == 0:
+        return c1, s1, safe_exps
+    if first < 0:
+        safe_exps = exps.copy()  # the exponent margin itself lets a ray in: the estimate's exponents
+    lam[:] = 0.0
+    for i in np.flatnonzero(observed):
+        cands = []
+        for share, far_only in _LADDER:
+            lv, ov = lam.copy(), one.copy()
+            lv[i], ov[i] = share, far_only
+            cands.append((lv, ov))
+        placed = [cand(lv, ov) for lv, ov in cands]
+        k = cons.first_ok([p[0] for p in placed], yaw, [p[1] for p in placed], [safe_exps] * len(placed))
+        if k >= 0:
+            lam, one = cands[k]
+    c, s_ = cand(lam, one)
+    return c, s_, safe_exps
+
+
+_SURFACE_DIRS = _fibonacci_sphere(200)
+_DENSE = (48, 8)  # samples and refinements per ray of the final check (the search uses 10 + 6 or 6 + 4)
+
+
+def _entry(cons, shape: Superellipsoid) -> float:
+    """Deepest entry [m] of the constraint rays into ``shape``."""
+    return cons.depth(np.array(shape.center_m), shape.yaw_rad, shape.sizes_m, shape.exponents)
+
+
+def _surface(center, sizes, exps, yaw) -> np.ndarray:
+    """200 world points on the surface of a shape (Fibonacci normals)."""
+    sh = _shape(center, yaw, sizes, exps)
+    return sh.to_world(sh.surface_points_local(_SURFACE_DIRS))
+
+
+def _axis_gaps(sil, center, yaw, sizes) -> np.ndarray:
+    """Per local axis, the median silhouette sigma [m] (its gap / sqrt(12)) of the silhouette rays bounding
+    that axis (the axis of the largest normalised coordinate of the ray's closest approach):
+    each direction's own beam spacing. An axis no silhouette ray bounds takes the median of all."""
+    so, sd, ss = sil
+    if len(ss) == 0:
+        return np.zeros(3)
+    o = _local(so, center, yaw)
+    c_, s_ = math.cos(yaw), math.sin(yaw)
+    d = np.column_stack([sd[:, 0] * c_ + sd[:, 1] * s_, -sd[:, 0] * s_ + sd[:, 1] * c_, sd[:, 2]])
+    u0, du = o / sizes, d / sizes
+    t = -np.sum(u0 * du, axis=1) / np.sum(du * du, axis=1)
+    axis = np.argmax(np.abs(u0 + t[:, None] * du), axis=1)
+    out = np.full(3, float(np.median(ss)))
+    for j in range(3):
+        if np.sum(axis == j) >= 3:
+            out[j] = float(np.median(ss[axis == j]))
+    return out
+
+
+def _hits_box(cons, points, center, yaw, exps, view, lo_e):
+    """The box of the hits as a base no ray enters (the estimate is entered and no shrink clears it):
+    in the estimate's yaw, the hits' principal horizontal axis and the line of sight, with the estimate's
+    and rounder exponents, shrunk up to 0.6 x; the first no ray enters deeper than the tolerance ->
+    (centre, yaw, sizes, exponents) or None."""
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    w, v = np.linalg.eigh(xy.T @ xy)
+    yaws = [yaw, math.atan2(v[1, 1], v[0, 1]), math.atan2(view[1], view[0])]
+    cands = []
+    for vy in yaws:
+        loc = _local(points, center, vy)
+        lo_, hi_ = loc.min(axis=0), loc.max(axis=0)
+        c_, s_ = math.cos(vy), math.sin(vy)
+        rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
+        mid = center + rot @ (0.5 * (lo_ + hi_))
+        half = np.maximum(0.5 * (hi_ - lo_), 0.05)
+        for ve in (exps, 0.5 * (exps + lo_e)):
+            for f in (1.0, 0.9, 0.8, 0.7, 0.6):
+                cands.append((mid, vy, half * f, np.array(ve, float)))
+    for vy in yaws:
+        sel = [c for c in cands if c[1] == vy]
+        k = cons.first_ok([c[0] for c in sel], vy, [c[2] for c in sel], [c[3] for c in sel], batch=1)
+        if k >= 0:
+            return sel[k]
+    return None
+
+
+def _turned_sizes(surface, center, yaw, sizes, base_sizes, i) -> np.ndarray:
+    """Sizes of a shape turned to ``yaw`` about ``center``: each horizontal axis but the hidden one ``i``
+    reaches at least the estimate's extent across it (``surface``: its points) plus the margin it had
+    (sizes - base_sizes): a face seen a few degrees off shows part of its depth as width."""
+    loc = np.abs(_local(surface, center, yaw))
+    out = np.array(sizes, float).copy()
+    for j in (0, 1):
+        if j != i:
+            out[j] = max(out[j], float(np.max(loc[:, j])) + max(out[j] - base_sizes[j], 0.0))
+    return out
+
+
+def _grow_hidden(cons, points, center, yaw, sizes, exps, i, cap, steps, front=0.0):
+    """Grow axis ``i`` on the side(s) the hits do not reach (the seen face stays, or moves ``front`` [m]
+    towards the sensor: its own margin) along a geometric ladder from ``cap`` down to its size; the
+    largest rung no ray enters too deep (``cons`` None: the shape at the cap); with ``front`` > 0 and
+    the cap not reached, the ladder without it too, the deeper kept. Returns (centre, sizes, exponents,
+    reached the cap, yaw, some rung let no ray in)."""
+    c_, s_ = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
+    loc = (points - center) @ rot
+    half = 0.5 * sizes[i]
+    seen = np.array([np.max(loc[:, i]) >= sizes[i] - half, np.min(loc[:, i]) <= -sizes[i] + half])
+    side = (1.0 if not seen[0] else -1.0) if not np.all(seen) else 0.0  # 0: both sides, symmetric
+
+    def trial(new, fr):  # size new (+ half the front move, within the cap), the near face moved by fr
+        s2 = sizes.copy()
+        fr = fr if side != 0.0 else 0.0
+        s2[i] = min(new + 0.5 * fr, max(cap, sizes[i]))
+        return center + rot[:, i] * side * (s2[i] - sizes[i] - fr), s2
+
+    if cons is None:  # the shape grown to the cap (its seen face moved by front), free space not asked
+        c2, s2 = trial(cap, front)
+        return c2, s2, exps, True, yaw, True
+    ladder = np.exp(np.linspace(math.log(cap), math.log(sizes[i]), steps + 1))
+    best = None
+    for fr in ((front, 0.0) if front > 0 and side != 0.0 else (0.0,)):
+        placed = [trial(v, fr) for v in ladder]
+        k = cons.first_ok_ladder([p[0] for p in placed], yaw, [p[1] for p in placed], exps)
+        if best is None or (k >= 0 and (best[0] < 0 or k < best[0])):
+            best = (k, placed[k if k >= 0 else -1])
+        if k == 0:
+            break
+    k, (c2, s2) = best
+    return c2, s2, exps, k == 0, yaw, k >= 0
