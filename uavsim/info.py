@@ -16,7 +16,7 @@ from uavsim.provenance import _static_provenance
 FASTPATH_MODULES = ("uavsim.flight.aero_kernel", "uavsim.flight.turbulence", "uavsim.flight.contact_gate", "sensors.devices.laser_kernel", "uavsim.world.raycast_kernels",
                     "sensors.tracking.kernels", "sensors.devices.mjc", "sensors.devices.radar",
                     "sensors.devices.detection_kernels",
-                    "sensors.shapes.fitting")
+                    "sensors.shapes.fitting", "sensors.shapes.rays_kernel")
 
 
 def _radar_probe() -> None:
