@@ -24,9 +24,9 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    its gap an edge lies), the gap divided by max(sin angle(view, axis),
    ``min_sin_gap``): along an axis the rays run nearly along, a gap across
    them is that much longer (the back edge of a top face seen from theta
-   above lies anywhere in gap / sin theta; measured on 60 frontal trials per
-   noise level: coverage share 0.95 -> 0.98 at sigma 0.07 m, 0.92 -> 0.97 at
-   0.2 m); the exponents become p + z sigma_p, r + z sigma_r (a
+   above lies anywhere in gap / sin theta: "observed" depths seen over a
+   grazing top or bottom face were 10-30 % short without it); the exponents
+   become p + z sigma_p, r + z sigma_r (a
    superellipsoid with larger exponents and the same axes contains the
    smaller-exponent one).
 4. **Unobserved axes** are grown on the sides the hits do not reach (the far
