@@ -17,7 +17,7 @@ FASTPATH_MODULES = ("uavsim.flight.aero_kernel", "uavsim.flight.turbulence", "ua
                     "uavsim.world.raycast_kernels",
                     "sensors.tracking.kernels", "sensors.devices.mjc", "sensors.devices.radar",
                     "sensors.devices.detection_kernels",
-                    "sensors.shapes.fitting")
+                    "sensors.shapes.fitting", "sensors.shapes.rays_kernel")
 
 
 def _radar_probe() -> None:
