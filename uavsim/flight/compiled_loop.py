@@ -15,6 +15,7 @@ returns, and read back after.
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
 import re
@@ -266,9 +267,9 @@ def _check() -> str | None:
     from uavsim.flight.command import Command
     from uavsim.flight.flight_scenario import FlightScenario
 
-    Runner = _RUNNER[0] if _RUNNER else None
-    if Runner is None:
-        return "uavsim.flight.runner is not imported (it registers its Runner for this probe)"
+    if not _RUNNER:  # the runner registers itself on import (it imports this module: no static import back)
+        importlib.import_module("uavsim.flight.runner")
+    Runner = _RUNNER[0]
 
     sc = FlightScenario(duration_s=1.5, wind_mps=(1.0, -0.5, 0.0), commands=(
         (0.3, Command(airspeed_mps=13.0, course_rad=0.8, altitude_m=103.0)),))
