@@ -79,9 +79,10 @@ from uavsim.encounter.metrics import aggregate
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
 from uavsim.paths import scenarios_dir
 from uavsim.provenance import jsonable as _jsonable
-from uavsim.sweep import RunSpec, ordered_results, run_sweep
+from uavsim.sweep import ResultStore, RunSpec, WorkerPool, run_sweep
 
 RUN_FN = "experiments.sensor_orientation:timed_run"
+WARM_UP = "uavsim.encounter.warm_up:warm_up_process"
 SCENARIOS_DIR = scenarios_dir()
 ANGLE_DECIMALS = 1  # sensor angles are flown rounded to 0.1 deg (the thesis reports its optima to 0.1 deg)
 RADAR = "usharp_patch"
@@ -232,7 +233,11 @@ class EncounterBank:
 
     ``score(sensor_lists)`` returns one aggregate (``uavsim.encounter.metrics.aggregate``
     over the scenarios) per sensor list; every encounter is a sweep run keyed
-    by its full config, so repeated designs and restarts cost nothing.
+    by its full config (seed included), so repeated designs, baselines and restarts cost nothing:
+    the results file is opened once (``uavsim.sweep.ResultStore``, its records in memory) and the
+    encounters go to one warmed pool of ``workers`` processes kept for the whole study
+    (``uavsim.sweep.WorkerPool``: no start-up, kernel loading or world assembly per generation).
+    ``close()`` (or ``with``) releases both.
     """
 
     def __init__(self, scenario_list: list[dict[str, Any]], out_dir: Path, workers: int) -> None:
@@ -242,6 +247,20 @@ class EncounterBank:
         self.flown = 0
         self.wall_s = 0.0
         self.cpu_s: dict[str, float] = {}  # per encounter key
+        self.store = ResultStore(self.path)
+        self.pool = WorkerPool(workers, warm_up=WARM_UP) if workers > 1 else None
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.close()
+            self.pool = None
+        self.store.close()
+
+    def __enter__(self) -> EncounterBank:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
 
     def _runs(self, sensors: list[dict[str, Any]]) -> list[RunSpec]:
         runs = []
@@ -256,13 +275,13 @@ class EncounterBank:
         per = [self._runs(s) for s in sensor_lists]
         flat = [r for rs in per for r in rs]
         t0 = time.perf_counter()
-        summary = run_sweep(flat, RUN_FN, self.path, backend="process" if self.workers > 1 else "serial",
-                            workers=self.workers, progress=False)
+        summary = run_sweep(flat, RUN_FN, self.store, backend="process" if self.pool is not None else "serial",
+                            pool=self.pool, progress=False)
         self.wall_s += time.perf_counter() - t0
         self.flown += summary.executed
         out = []
         for rs in per:
-            recs = ordered_results(rs, self.path)
+            recs = self.store.ordered(rs)
             if len(recs) != len(rs):
                 raise RuntimeError(f"EncounterBank: {len(rs) - len(recs)} encounters missing from {self.path}")
             for r in recs:
@@ -356,14 +375,14 @@ def run_baselines(out_dir: str | Path, seed: int = 0, workers: int = 2,
     out.mkdir(parents=True, exist_ok=True)
     cfg = config if config is not None else StudyConfig(workers=workers)
     scen = scenarios(cfg, seed)
-    bank = EncounterBank(scen, out, workers)
     t0 = time.perf_counter()
     tables = []
-    for kind in SensorSet:
-        confs = thesis_configurations(kind)
-        aggs = bank.score([c[1] for c in confs])
-        tables.append({"kind": kind.value, "table": THESIS_TABLE[kind][0],
-                       "rows": [_row(label, agg, th) for (label, _, th), agg in zip(confs, aggs)]})
+    with EncounterBank(scen, out, workers) as bank:
+        for kind in SensorSet:
+            confs = thesis_configurations(kind)
+            aggs = bank.score([c[1] for c in confs])
+            tables.append({"kind": kind.value, "table": THESIS_TABLE[kind][0],
+                           "rows": [_row(label, agg, th) for (label, _, th), agg in zip(confs, aggs)]})
     wall = time.perf_counter() - t0
     by = {t["kind"]: t["rows"] for t in tables}
     mixed = by[SensorSet.TWO_LASERS_ONE_RADAR.value]
@@ -462,9 +481,9 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, sets: tuple[str
     kinds = [SensorSet(s) for s in (sets if sets is not None else [k.value for k in SensorSet])]
     t0 = time.perf_counter()
     scen = scenarios(cfg, seed)
-    bank = EncounterBank(scen, out, cfg.workers)
-    studies = [study_symmetric(k, bank, cfg, seed) for k in kinds]
-    free_result = study_free(bank, cfg, seed) if free else None
+    with EncounterBank(scen, out, cfg.workers) as bank:
+        studies = [study_symmetric(k, bank, cfg, seed) for k in kinds]
+        free_result = study_free(bank, cfg, seed) if free else None
     wall = time.perf_counter() - t0
 
     checks: list[Check] = []
@@ -583,9 +602,9 @@ def measure_cost(out_dir: str | Path, seed: int = 0, workers: int = 2,
     out.mkdir(parents=True, exist_ok=True)
     cfg = config if config is not None else StudyConfig(workers=workers)
     scen = scenarios(cfg, seed)
-    bank = EncounterBank(scen, out, workers)
     t0 = time.perf_counter()
-    (agg,) = bank.score([one_radar()])
+    with EncounterBank(scen, out, workers) as bank:
+        (agg,) = bank.score([one_radar()])
     wall = time.perf_counter() - t0
     cpu = [v for v in bank.cpu_s.values() if math.isfinite(v)]
     doc = {"n_encounters": len(scen), "duration_s": cfg.duration_s, "workers": workers, "wall_s": wall,

@@ -25,3 +25,20 @@ def demo_run(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str,
     if config.get("sleep_s"):
         time.sleep(float(config["sleep_s"]))
     return {"final": float(walk[-1]), "max": float(np.max(walk)), "x": config.get("x")}
+
+
+WARMED: list[int] = []   # pids that ran warm() in this process (a worker's own copy)
+
+
+def warm() -> None:
+    """A WorkerPool warm-up: remembers that this process ran it."""
+    import os
+
+    WARMED.append(os.getpid())
+
+
+def pid_run(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str, Any]:
+    """The worker's pid and whether its warm-up ran before this run (for the pool tests)."""
+    import os
+
+    return {"pid": os.getpid(), "warmed": WARMED == [os.getpid()], "x": config.get("x")}

@@ -218,3 +218,51 @@ def test_a_run_that_raises_stops_the_pool_without_flying_the_queued_runs(tmp_pat
     started = log.read_text().split()
     assert len(started) < 20   # most of the 40 never started
     assert len(read_results(tmp_path / "s.jsonl")) <= len(started) - 1   # the failed run left no record
+
+
+@pytest.mark.slow
+def test_worker_pool_kept_across_sweeps_warmed_and_bit_identical(tmp_path):
+    """One WorkerPool serves several sweeps (the same warmed processes), and its results are the serial ones."""
+    from uavsim.sweep import ResultStore, WorkerPool
+
+    runs = grid_runs([BASE], {"x": list(range(6))})
+    run_sweep(runs, "sweep_helpers:demo_run", tmp_path / "serial.jsonl", backend="serial", progress=False)
+    with WorkerPool(2, warm_up="sweep_helpers:warm") as pool, ResultStore(tmp_path / "pool.jsonl") as store:
+        run_sweep(runs[:3], "sweep_helpers:demo_run", store, pool=pool, progress=False)
+        run_sweep(runs, "sweep_helpers:demo_run", store, pool=pool, progress=False)
+        pids = grid_runs([BASE], {"x": list(range(10, 16))})
+        run_sweep(pids[:3], "sweep_helpers:pid_run", store, pool=pool, progress=False)
+        run_sweep(pids[3:], "sweep_helpers:pid_run", store, pool=pool, progress=False)
+        got = [store.records[r.key]["result"] for r in pids]
+    assert all(g["warmed"] for g in got)   # each worker ran the warm-up once, before its first run
+    assert len({g["pid"] for g in got}) <= 2   # the same two processes in both sweeps
+    a, b = read_results(tmp_path / "serial.jsonl"), read_results(tmp_path / "pool.jsonl")
+    assert results_fingerprint(a.values()) == results_fingerprint([b[r.key] for r in runs])
+
+
+def test_result_store_serves_repeats_and_a_sweep_flies_each_key_once(tmp_path):
+    """A run asked for twice in one sweep, or again in a later one, is flown once (the content cache)."""
+    from uavsim.sweep import ResultStore
+
+    log = tmp_path / "started.log"
+    runs = grid_runs([{**BASE, "log": str(log)}], {"x": [1, 2, 3]})
+    twice = runs + [RunSpec(dict(runs[0].config), {"again": True})]
+    with ResultStore(tmp_path / "r.jsonl") as store:
+        s = run_sweep(twice, "sweep_helpers:demo_run", store, backend="serial", progress=False)
+        assert (s.total, s.executed) == (3, 3)
+        s2 = run_sweep(list(reversed(twice)), "sweep_helpers:demo_run", store, backend="serial", progress=False)
+        assert (s2.executed, s2.already_done) == (0, 3)
+        ordered = store.ordered(twice)
+    assert log.read_text().split() == ["1", "2", "3"]
+    assert [r["key"] for r in ordered] == [r.key for r in twice]
+    # the index holds exactly what the file holds
+    assert read_results(tmp_path / "r.jsonl") == {r["key"]: r for r in ordered}
+
+
+def test_result_store_holds_the_lock(tmp_path):
+    from uavsim.sweep import ResultsFileLocked, ResultStore
+
+    with ResultStore(tmp_path / "r.jsonl"):
+        with pytest.raises(ResultsFileLocked):
+            run_sweep(grid_runs([BASE], {"x": [1]}), "sweep_helpers:demo_run", tmp_path / "r.jsonl",
+                      backend="serial", progress=False)

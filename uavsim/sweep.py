@@ -239,6 +239,87 @@ def execute_run(run_fn: str | RunFn, config: dict[str, Any]) -> tuple[str, dict[
     return key, result, time.perf_counter() - t0, provenance(key, config.get("seed"))
 
 
+def _warm_worker(warm_up: str | None) -> None:
+    """Pool initializer: run the warm-up function (``module:function``) once in the new worker."""
+    if warm_up:
+        resolve_run_fn(warm_up)()  # type: ignore[call-arg]
+
+
+class WorkerPool:
+    """A local process pool kept across sweeps (``run_sweep(..., pool=...)``).
+
+    The workers are spawned once, all at construction, and each runs ``warm_up`` (``"module:function"``,
+    e.g. ``uavsim.encounter.warm_up:warm_up_process``: imports, numba kernels) before its first run, so
+    a study of many short sweeps (a GA generation each) pays the start-up once instead of once per
+    sweep, and whatever a worker caches by content (``uavsim.world.assembly``'s assembled worlds)
+    lives across its sweeps. Which worker flies a run never changes its result (the run's seeds come
+    from its config). Use as a context manager, or ``close()``.
+    """
+
+    def __init__(self, workers: int | None = None, *, warm_up: str | None = None,
+                 start_method: str = "spawn") -> None:
+        n = workers or os.cpu_count() or 1
+        if n < 1:
+            raise ValueError(f"WorkerPool.workers = {workers!r}: must be >= 1")
+        self.workers = n
+        ctx = multiprocessing.get_context(start_method)
+        self.executor = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm_worker,
+                                               initargs=(warm_up,))
+        # start every worker now (they warm up while the caller prepares its runs)
+        self._started = [self.executor.submit(os.getpid) for _ in range(n)]
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> WorkerPool:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class ResultStore:
+    """A results file opened once for many sweeps: its records by key in memory, its lock held.
+
+    The content-addressed cache of a study: a run's key is the hash of its full config (seed
+    included), so a run asked for again (a repeated design, a baseline, a restart) is read from here,
+    never flown again. ``run_sweep(runs, fn, store)`` appends to it; ``ordered(runs)`` reads without
+    touching the file. Use as a context manager, or ``close()``.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        read_results(self.path)   # refuse a file that is not a results file before touching it
+        self._app = _Appender(self.path)
+        try:
+            self.records = read_results(self.path, repair=True)
+        except BaseException:
+            self._app.close()
+            raise
+        self.versions_changed = warn_if_versions_changed(self.records, self.path)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.records
+
+    def add(self, record: dict[str, Any]) -> None:
+        """Append one record to the file (flushed, fsynced) and to the index."""
+        self._app.write(record)
+        self.records[record["key"]] = json.loads(json.dumps(jsonable(record), sort_keys=True, allow_nan=False))
+
+    def ordered(self, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
+        """The stored records in run order (missing runs skipped), as ``ordered_results``."""
+        return [self.records[r.key] for r in runs if r.key in self.records]
+
+    def close(self) -> None:
+        self._app.close()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
 class VersionsChangedWarning(UserWarning):
     """A sweep resumed under other package versions than the records already in its file."""
 
@@ -269,41 +350,42 @@ class SweepSummary:
 def run_sweep(
     runs: Sequence[RunSpec],
     run_fn: str | RunFn,
-    out_path: str | Path,
+    out_path: str | Path | ResultStore,
     *,
     backend: str = "process",
     workers: int | None = None,
     address: str | None = None,
     progress: bool = True,
     start_method: str = "spawn",
+    pool: WorkerPool | None = None,
 ) -> SweepSummary:
     """Run every not-yet-finished run, appending each result as it finishes.
 
     Record per line: ``{"key", "label", "result", "wall_s", "provenance"}`` (provenance:
     ``uavsim.provenance.provenance``, versions and fast paths of the process that ran it). ``backend``
     is ``process`` (a local pool, ``workers`` processes, default
-    ``os.cpu_count()``, 'spawn' context), ``serial`` (this process) or
-    ``ray`` (``ray.init(address=address)``; needs ``pip install 'uavsim[ray]'``).
+    ``os.cpu_count()``, 'spawn' context; or the given ``pool``, kept open), ``serial`` (this process) or
+    ``ray`` (``ray.init(address=address)``; needs ``pip install 'uavsim[ray]'``). ``out_path`` may be an
+    open ResultStore (kept open). Runs of one key are flown once (the first one's label is recorded).
     """
     if backend not in BACKENDS:
         raise ValueError(f"run_sweep.backend = {backend!r}: must be one of {', '.join(BACKENDS)}")
     if workers is not None and workers < 1:
         raise ValueError(f"run_sweep.workers = {workers!r}: must be >= 1")
-    out = Path(out_path)
-    read_results(out)   # refuse a file that is not a results file before touching it
-    app = _Appender(out)   # the lock: a second sweep on the same file stops here
-    try:
-        done = read_results(out, repair=True)
-    except BaseException:
-        app.close()
-        raise
-    warn_if_versions_changed(done, out)
-    todo = [r for r in runs if r.key not in done]
-    labels = {r.key: r.label for r in runs}
-    bar = progress_bar(len(runs), len(runs) - len(todo), enabled=progress)
+    own_store = not isinstance(out_path, ResultStore)
+    store = ResultStore(out_path) if own_store else out_path
+    todo: list[RunSpec] = []
+    labels: dict[str, dict[str, Any]] = {}
+    for r in runs:
+        key = r.key
+        if key not in store and key not in labels:
+            todo.append(r)
+        labels.setdefault(key, r.label)
+    n_distinct = len(labels)
+    bar = progress_bar(n_distinct, n_distinct - len(todo), enabled=progress)
 
     def record(key: str, result: dict[str, Any], wall: float, prov: dict[str, Any]) -> None:
-        app.write({"key": key, "label": labels[key], "result": result, "wall_s": wall, "provenance": prov})
+        store.add({"key": key, "label": labels[key], "result": result, "wall_s": wall, "provenance": prov})
         bar.update()
 
     try:
@@ -312,24 +394,36 @@ def run_sweep(
         elif backend == "serial":
             for r in todo:
                 record(*execute_run(run_fn, r.config))
+        elif backend == "process" and pool is not None:
+            futs = [pool.executor.submit(execute_run, run_fn, r.config) for r in todo]
+            try:
+                for f in cf.as_completed(futs):
+                    record(*f.result())
+            except BaseException:
+                for f in futs:   # stop now: the queued runs are not flown unrecorded; the pool stays open
+                    f.cancel()
+                cf.wait(futs)
+                raise
         elif backend == "process":
             ctx = multiprocessing.get_context(start_method)
             n = min(workers or os.cpu_count() or 1, len(todo))
-            with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
-                futs = [pool.submit(execute_run, run_fn, r.config) for r in todo]
+            with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
+                futs = [ex.submit(execute_run, run_fn, r.config) for r in todo]
                 try:
                     for f in cf.as_completed(futs):
                         record(*f.result())
                 except BaseException:
                     # a run that raised (or ^C): stop now, do not fly the queued runs unrecorded
-                    pool.shutdown(wait=True, cancel_futures=True)
+                    ex.shutdown(wait=True, cancel_futures=True)
                     raise
         else:
             _run_ray(todo, run_fn, address, workers, record)
     finally:
         bar.close()
-        app.close()
-    return SweepSummary(total=len(runs), already_done=len(runs) - len(todo), executed=len(todo), path=str(out))
+        if own_store:
+            store.close()
+    return SweepSummary(total=n_distinct, already_done=n_distinct - len(todo), executed=len(todo),
+                        path=str(store.path))
 
 
 def _run_ray(todo: Sequence[RunSpec], run_fn: str | RunFn, address: str | None, workers: int | None,
@@ -369,4 +463,5 @@ __all__ = [
     "RunSpec", "grid_runs", "parse_set_option", "read_results", "run_sweep", "execute_run",
     "run_seed_sequence", "ordered_results", "results_fingerprint", "SweepSummary", "progress_bar",
     "ScenarioError", "canonical_json", "BackendUnavailable", "ResultsFileError", "ResultsFileLocked",
+    "WorkerPool", "ResultStore",
 ]
