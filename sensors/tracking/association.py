@@ -32,6 +32,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
 from sensors.detection import Detection
+from sensors.tracking import kernels
 from sensors.tracking.track import TrackFilter
 
 
@@ -91,13 +92,22 @@ def augmented_cost(d2: np.ndarray, gate: np.ndarray, allowed: np.ndarray) -> np.
     return big
 
 
-def gnn_associate(d2: np.ndarray, dim: np.ndarray, gate_probability: float = 0.9999) -> Association:
-    """Gated global-nearest-neighbour assignment on a d^2 cost matrix."""
+def gnn_associate(d2: np.ndarray, dim: np.ndarray | int, gate_probability: float = 0.9999) -> Association:
+    """Gated global-nearest-neighbour assignment on a d^2 cost matrix; ``dim``: the measurement dimension
+    of each pair (n_t, n_d), or one int for all (one gate: the conflict-free case is found compiled)."""
     if not 0.0 < gate_probability < 1.0:
         raise ValueError(f"gnn_associate.gate_probability = {gate_probability!r}: must be in (0, 1)")
     n_t, n_d = d2.shape
     if n_t == 0 or n_d == 0:
         return Association([], list(range(n_t)), list(range(n_d)))
+    if isinstance(dim, int):   # one measurement dimension for every pair: one gate
+        g = chi2_threshold(gate_probability, dim)
+        status, ti, dj = kernels.separate_pairs(np.ascontiguousarray(d2, dtype=np.float64), g)
+        if status == 0:
+            return Association([], list(range(n_t)), list(range(n_d)))
+        if status == 1:   # see below: the unique optimum takes every allowed pair
+            return _association([(int(i), int(j)) for i, j in zip(ti.tolist(), dj.tolist())], n_t, n_d)
+        dim = np.full(d2.shape, dim, dtype=int)
     gate = chi2_thresholds(gate_probability, dim)
     allowed = np.isfinite(d2) & (d2 <= gate)
     if n_d == 1:  # one detection: the optimal assignment is the cheapest allowed track
@@ -107,12 +117,18 @@ def gnn_associate(d2: np.ndarray, dim: np.ndarray, gate_probability: float = 0.9
         return Association([(i, 0)], [k for k in range(n_t) if k != i], [])
     if not allowed.any():
         return Association([], list(range(n_t)), list(range(n_d)))
-    rows, cols = linear_sum_assignment(augmented_cost(d2, gate, allowed))
-    pairs = [(int(i), int(j)) for i, j in zip(rows, cols) if i < n_t and j < n_d]
+    if allowed.sum(axis=0).max() <= 1 and allowed.sum(axis=1).max() <= 1 and np.all(d2[allowed] < gate[allowed]):
+        # no two allowed pairs share a track or a detection and each costs d^2 - g < 0: the unique
+        # optimum takes every one of them (the solver's answer, without building the matrix)
+        ti, dj = np.nonzero(allowed)
+        pairs = [(int(i), int(j)) for i, j in zip(ti, dj)]
+    else:
+        rows, cols = linear_sum_assignment(augmented_cost(d2, gate, allowed))
+        pairs = [(int(i), int(j)) for i, j in zip(rows, cols) if i < n_t and j < n_d]
+    return _association(pairs, n_t, n_d)
+
+
+def _association(pairs: list[tuple[int, int]], n_t: int, n_d: int) -> Association:
     used_t = {i for i, _ in pairs}
     used_d = {j for _, j in pairs}
-    return Association(
-        pairs,
-        [i for i in range(n_t) if i not in used_t],
-        [j for j in range(n_d) if j not in used_d],
-    )
+    return Association(pairs, [i for i in range(n_t) if i not in used_t], [j for j in range(n_d) if j not in used_d])

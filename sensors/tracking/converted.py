@@ -335,12 +335,15 @@ def _world_mo1998_single(det: Detection) -> tuple[np.ndarray, np.ndarray]:
     return z[None, :], R[None, :, :]
 
 
-def batch_update(filters: list[ConvertedMeasurementFilter], detections: list[Detection]) -> None:
+def batch_update(filters: list[ConvertedMeasurementFilter], detections: list[Detection],
+                 sigmas: list | None = None) -> None:
     """Update each filter with its detection using one stacked conversion and Kalman update
     (LOS_EKF: one compiled kernels.los_update per filter, cheaper than stacking for few tracks).
 
     All filters must share one Conversion and already be predicted to their
-    detection's time; the result equals calling ``f.update(d)`` one by one.
+    detection's time; the result equals calling ``f.update(d)`` one by one. ``sigmas`` (LOS_EKF only):
+    each detection's (sigma_r, sigma_az, sigma_el) already validated (``spherical_sigmas``, or the
+    gate's kernels.radar_gate), not computed again.
     """
     if not filters:
         return
@@ -351,7 +354,8 @@ def batch_update(filters: list[ConvertedMeasurementFilter], detections: list[Det
         for d in detections:
             if d.frame is not Frame.SPHERICAL:
                 raise ValueError(f"batch_update.detection.frame = {d.frame}: must be Frame.SPHERICAL")
-        sigmas = [spherical_sigmas("batch_update", d) for d in detections]
+        if sigmas is None:
+            sigmas = [spherical_sigmas("batch_update", d) for d in detections]
         for f, d, sig in zip(filters, detections, sigmas):
             f._update_los(d, *sig)
         return

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from sensors.detection import Detection, Frame
-from sensors.tracking import kalman
+from sensors.tracking import kalman, kernels
 from sensors.tracking.association import mahalanobis_costs
 from sensors.tracking.converted import (
     Conversion,
@@ -76,6 +76,40 @@ def costs(cart: list, other: list, dets: list[Detection]
         d2 = np.vstack([d2, d2o])
         dim = np.vstack([dim, dimo])
     return d2, dim, R
+
+def radar_costs(cart: list, dets: list[Detection]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``costs`` of a radar scan in one compiled call (kernels.radar_gate), or None where it does not apply.
+
+    It applies when every track is a ConvertedMeasurementFilter and every detection SPHERICAL, with
+    at most 16 detections and 64 pairs (where ``costs`` converts and gates one by one with the same
+    kernels, so d^2, R and the sigmas are bit for bit those of ``costs`` and ``spherical_sigmas``),
+    and every detection passes the compiled checks (else ``costs`` runs and its checks raise, naming
+    the field). Returns (d^2 (n_tracks, n_dets), R (n_dets, 3, 3), sigmas (n_dets, 3))."""
+    n_c, n_d = len(cart), len(dets)
+    if not (n_c and n_d and n_d <= 16 and n_c * n_d <= 64):
+        return None
+    for d in dets:
+        if d.frame is not Frame.SPHERICAL:
+            return None
+    for e in cart:
+        if type(e.filter) is not ConvertedMeasurementFilter:
+            return None
+    try:
+        val = np.array([d.value for d in dets], dtype=np.float64)
+        cov = np.array([d.covariance for d in dets], dtype=np.float64)
+    except ValueError:   # ragged: the one-by-one checks name it
+        return None
+    if val.shape != (n_d, 3) or cov.shape != (n_d, 3, 3):
+        return None
+    pos = np.array([d.sensor_position_m for d in dets], dtype=np.float64)
+    rot = np.array([d.sensor_rotation for d in dets], dtype=np.float64)
+    X = np.array([e.filter.x for e in cart])
+    P = np.array([e.filter.P for e in cart])
+    ok, _, R, sig, d2 = kernels.radar_gate(val, cov, pos, rot, X, P)
+    if not ok:
+        return None
+    return d2, R, sig
+
 
 def costs_one(cart: list, det: Detection
               ) -> tuple[list[float], tuple[float, float, float] | None, np.ndarray | None]:

@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 
 from sensors.detection import Detection, Frame
-from sensors.tracking.kernels import c64, cv_predict
+from sensors.tracking.kernels import c64, cv_predict, cv_predict_many
 from sensors.tracking.validation import check_finite, check_positive, check_spd, check_time_step
 
 _I3 = np.eye(3)
@@ -204,13 +204,29 @@ class CVKalmanFilter:
             self.x, self.P, _, _ = update_position(self.x, self.P, z, R)
 
 
+_STACK_FROM = 8  # tracks from which batch_predict stacks them (on the 2-core test machine: 10 tracks 13.4 us stacked vs 14.5 one by one, 6 tracks 9.6 vs 8.0)
+
+
 def batch_predict(filters: list, t_s: float) -> None:
     """Predict many CV filters (objects with x, P, t_s, q_psd) to t_s; equals ``f.predict(t_s)`` on each.
 
-    One by one with the compiled single-track kernel: for the few tracks of an encounter
-    that is cheaper than stacking (stack x and P yourself and call ``predict`` for many).
+    One by one with the compiled single-track kernel for up to ``_STACK_FROM - 1`` tracks; from
+    ``_STACK_FROM`` on, stacked through one compiled call (kernels.cv_predict_many: the same
+    arithmetic), each filter then holding its row of the stacked result.
     """
     t_s = float(t_s)
+    if len(filters) >= _STACK_FROM:
+        dts = [t_s - f.t_s for f in filters]
+        if all(0.0 <= dt < math.inf for dt in dts) and all(f.x.shape == (6,) for f in filters):
+            X, P = cv_predict_many(np.array([f.x for f in filters]), np.array([f.P for f in filters]),
+                                   np.array(dts), np.array([float(f.q_psd) for f in filters]))
+            for i, (f, dt) in enumerate(zip(filters, dts)):
+                if dt > 0.0:
+                    f.x, f.P = X[i], P[i]
+                    if hasattr(f, "_cache"):
+                        f._cache = None
+                f.t_s = t_s
+            return
     for f in filters:
         dt = t_s - f.t_s
         if not 0.0 <= dt < math.inf:

@@ -8,7 +8,9 @@ against its reference to ~1e-12:
 - ``los_update``: los_ekf.angle_update then los_ekf.range_update;
 - ``mo1998_world``: converted.mo1998 rotated to the world (world_conversion);
 - ``gate_d2``: nu^T (P_pp + R)^-1 nu of a Cartesian position measurement;
-- ``spd_ok``: validation.check_spd's finite, symmetric and Cholesky tests.
+- ``spd_ok``: validation.check_spd's finite, symmetric and Cholesky tests;
+- ``cv_predict_many``, ``separate_pairs``: cv_predict of k tracks; the GNN's conflict-free case;
+- ``radar_gate``: a radar scan's validation, ``mo1998_world`` and ``gate_d2`` against k tracks in one call.
 
 All return new arrays (the inputs are not modified). Compiled on first use
 and cached on disk (cache=True). Callers pass outside arrays (a
@@ -237,6 +239,72 @@ def spd_ok(c):
     return True
 
 
+@numba.njit(cache=True)
+def radar_gate(val, cov, pos, rot, X, P):
+    """A radar scan against Cartesian tracks: each detection validated (finite, r > 0, ``spd_ok``),
+    converted (``mo1998_world``) and gated (``gate_d2``) against each track, the same arithmetic as
+    those kernels one by one. val (n, 3), cov (n, 3, 3), pos (n, 3), rot (n, 3, 3) of the detections;
+    X (k, 6), P (k, 6, 6) of the tracks. Returns (ok, z (n, 3), R (n, 3, 3), sigmas (n, 3), d2 (k, n));
+    ok False (the rest unset) if any detection fails validation (the caller's checks name it)."""
+    n, k = val.shape[0], X.shape[0]
+    z = np.empty((n, 3))
+    R = np.empty((n, 3, 3))
+    sig = np.empty((n, 3))
+    d2 = np.empty((k, n))
+    for j in range(n):
+        r, az, el = val[j, 0], val[j, 1], val[j, 2]
+        if not (math.isfinite(r) and math.isfinite(az) and math.isfinite(el) and r > 0.0 and spd_ok(cov[j])):
+            return False, z, R, sig, d2
+        sr, sa, se = math.sqrt(cov[j, 0, 0]), math.sqrt(cov[j, 1, 1]), math.sqrt(cov[j, 2, 2])
+        sig[j, 0], sig[j, 1], sig[j, 2] = sr, sa, se
+        zj, Rj = mo1998_world(r, az, el, sr, sa, se, pos[j], rot[j])
+        z[j] = zj
+        R[j] = Rj
+    for i in range(k):
+        for j in range(n):
+            d2[i, j] = gate_d2(z[j], R[j], X[i], P[i])
+    return True, z, R, sig, d2
+
+
+@numba.njit(cache=True)
+def cv_predict_many(X, P, dt, q):
+    """``cv_predict`` of k tracks (X (k, 6), P (k, 6, 6), dt (k,) [s], q (k,)), the same arithmetic
+    track by track; a track with dt <= 0 is copied unchanged."""
+    Xn = X.copy()
+    Pn = P.copy()
+    for i in range(X.shape[0]):
+        if dt[i] > 0.0:
+            xn, pn = cv_predict(X[i], P[i], dt[i], q[i])
+            Xn[i] = xn
+            Pn[i] = pn
+    return Xn, Pn
+
+
+@numba.njit(cache=True)
+def separate_pairs(d2, gate):
+    """The allowed pairs (d2 <= gate) of a gated cost matrix when no two share a row or a column and
+    each is strictly inside the gate: (1, rows, cols) in row order; (0, ...) when none is allowed;
+    (2, ...) otherwise (the assignment needs the solver)."""
+    n_t, n_d = d2.shape
+    col_used = np.zeros(n_d, np.bool_)
+    rows = np.empty(min(n_t, n_d), np.int64)
+    cols = np.empty(min(n_t, n_d), np.int64)
+    m = 0
+    for i in range(n_t):
+        row_used = False
+        for j in range(n_d):
+            v = d2[i, j]
+            if v <= gate and math.isfinite(v):
+                if row_used or col_used[j] or not v < gate:
+                    return 2, rows[:0], cols[:0]
+                row_used = True
+                col_used[j] = True
+                rows[m] = i
+                cols[m] = j
+                m += 1
+    return (1 if m else 0), rows[:m], cols[:m]
+
+
 def warm_up() -> None:
     """Load (on a fresh machine: compile, ~2.5 s once, then cached) every kernel above.
 
@@ -249,6 +317,9 @@ def warm_up() -> None:
     mo1998_world(50.0, 0.0, 0.0, 0.07, 1e-3, 1e-3, np.zeros(3), m3)
     gate_d2(v3, m3, x, P)
     spd_ok(m3)
+    cv_predict_many(x[None, :], P[None, :, :], np.array([0.01]), np.array([1.0]))
+    separate_pairs(np.zeros((2, 2)), 1.0)
+    radar_gate(v3[None, :], m3[None, :, :], np.zeros((1, 3)), m3[None, :, :], x[None, :], P[None, :, :])
 
 
 def _probe():
@@ -262,8 +333,12 @@ def _probe():
     rot = np.array([[0.8, -0.6, 0.0], [0.6, 0.8, 0.0], [0.0, 0.0, 1.0]])
     z = np.array([53.0, 0.07, -0.04])
     m, R = k.mo1998_world(53.0, 0.07, -0.04, 0.07, 2e-3, 3e-3, np.array([1.0, 2.0, 3.0]), rot)
+    cov = np.diag([0.07 ** 2, 2e-3 ** 2, 3e-3 ** 2])[None, :, :]
     return (k.cv_predict(x, P, 0.011, 2.0), k.los_update(x, P, z, 0.07, 2e-3, 3e-3, np.array([1.0, 2.0, 3.0]), rot),
-            m, R, k.gate_d2(m, R, x, P), k.spd_ok(P), k.spd_ok(-P))
+            m, R, k.gate_d2(m, R, x, P), k.spd_ok(P), k.spd_ok(-P),
+            k.cv_predict_many(np.stack([x, x]), np.stack([P, P]), np.array([0.011, 0.0]), np.array([2.0, 1.0])),
+            k.separate_pairs(np.array([[1.0, 9.0], [9.0, 2.0]]), 3.0), k.separate_pairs(np.array([[1.0, 2.0]]), 3.0),
+            k.radar_gate(z[None, :], cov, np.array([[1.0, 2.0, 3.0]]), rot[None, :, :], x[None, :], P[None, :, :]))
 
 
 FAST = fastpath.kernel_family("tracking", "the tracker's predict, LOS-EKF update, conversion, gate and SPD kernels",

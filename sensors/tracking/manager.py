@@ -53,7 +53,7 @@ from sensors.detection import Detection, Frame
 from sensors.tracking import kalman
 from sensors.tracking.association import chi2_threshold, chi2_thresholds, gnn_associate
 from sensors.tracking.converted import Conversion, ConvertedMeasurementFilter, batch_update, world_mo1998
-from sensors.tracking.gating import costs, costs_one
+from sensors.tracking.gating import costs, costs_one, radar_costs
 from sensors.tracking.kalman import CVKalmanFilter
 from sensors.tracking.score import TrackScore
 from sensors.tracking.track import Track, TrackFilter
@@ -201,18 +201,25 @@ class TrackManager:
             e.filter.predict(t)
         live = cart + other
         self.t_s = max(self.t_s, t)
-        d2, dim, R = costs(cart, other, dets)
-        assoc = gnn_associate(d2, dim, self.gate_probability)
+        fast = None if other else radar_costs(cart, dets)   # a radar scan: one compiled call
+        if fast is not None:
+            d2, R, sig = fast
+            dim = np.full(d2.shape, 3, dtype=int)
+        else:
+            d2, dim, R = costs(cart, other, dets)
+            sig = None
+        assoc = gnn_associate(d2, 3 if fast is not None else dim, self.gate_probability)
         updated = set()
-        batches: dict[Conversion, tuple[list, list]] = {}
+        batches: dict[Conversion, tuple[list, list, list]] = {}
         for i, j in assoc.pairs:
             e = live[i]
             if self.score is not None:
                 self._score_hit(e, dets[j], float(d2[i, j]), R[j] if i < len(cart) else None)
             if isinstance(e.filter, ConvertedMeasurementFilter) and dets[j].frame is Frame.SPHERICAL:
-                fs, ds = batches.setdefault(e.filter.conversion, ([], []))
+                fs, ds, ss = batches.setdefault(e.filter.conversion, ([], [], []))
                 fs.append(e.filter)
                 ds.append(dets[j])
+                ss.append(None if sig is None else tuple(sig[j].tolist()))
             else:
                 e.filter.update(dets[j])
             e.t_last_update_s = t
@@ -221,8 +228,8 @@ class TrackManager:
             if self.score is None and e.n_updates >= self.confirm_updates:
                 e.confirmed = True
             updated.add(id(e))
-        for fs, ds in batches.values():
-            batch_update(fs, ds)
+        for fs, ds, ss in batches.values():
+            batch_update(fs, ds, None if sig is None else ss)
         for e in live:
             if id(e) not in updated:
                 e.coasting = True
