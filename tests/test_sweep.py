@@ -266,3 +266,27 @@ def test_result_store_holds_the_lock(tmp_path):
         with pytest.raises(ResultsFileLocked):
             run_sweep(grid_runs([BASE], {"x": [1]}), "sweep_helpers:demo_run", tmp_path / "r.jsonl",
                       backend="serial", progress=False)
+
+
+@pytest.mark.slow
+def test_encounters_bit_identical_serial_pool_and_from_the_store(tmp_path):
+    """Closed-loop encounters (two sensor designs x two seeds of the shipped head-on scenario, 6 s):
+    serial, on a warmed WorkerPool kept over two sweeps, and read back from the ResultStore, the
+    same records bit for bit."""
+    from uavsim.encounter.scenario import load_scenario, scenario_to_dict, set_path
+    from uavsim.paths import scenario_path
+    from uavsim.sweep import ResultStore, WorkerPool
+
+    base = set_path(scenario_to_dict(load_scenario(scenario_path("head_on"))), "duration_s", 6.0)
+    runs = grid_runs([base], {"sensors[0].azimuth_deg": [0.0, 5.0]}, repeat=2)
+    fn = "uavsim.encounter.closed_loop:run_config"
+    run_sweep(runs, fn, tmp_path / "serial.jsonl", backend="serial", progress=False)
+    with WorkerPool(2, warm_up="uavsim.encounter.warm_up:warm_up_process") as pool, \
+            ResultStore(tmp_path / "pool.jsonl") as store:
+        run_sweep(runs[:1], fn, store, pool=pool, progress=False)
+        s = run_sweep(runs + runs, fn, store, pool=pool, progress=False)   # every run asked for twice
+        assert (s.total, s.already_done, s.executed) == (4, 1, 3)
+        cached = store.ordered(runs)
+    a = read_results(tmp_path / "serial.jsonl")
+    assert results_fingerprint(a.values()) == results_fingerprint(cached)
+    assert results_fingerprint(read_results(tmp_path / "pool.jsonl").values()) == results_fingerprint(cached)
