@@ -9,6 +9,7 @@ data stacked into arrays, which is what one vectorised planning step uses.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -212,6 +213,33 @@ class ObstacleSet:
         obj.__dict__.update(static=_read_only(np.array(kinds)) if any_static else _no_static(len(ids)), _lists=(
             [int(i) for i in ids], P, W, [z.collision_radius_m for z in zs], [z.safety_radius_m for z in zs],
             [z.action_radius_m for z in zs], [z.detection_radius_m for z in zs], any_static))
+        return obj
+
+    @classmethod
+    def from_moving(cls, ids: list[int], positions: list[list[float]], velocities: list[list[float]],
+                    zones: list[SafetyZones]) -> "ObstacleSet":
+        """``from_states`` of MOVING obstacles without covariance, given as rows of plain floats
+        (positions and velocities [m, m/s] as 3-lists, what ``ObstacleState(...).position_m.tolist()``
+        would hold): the same set, without building the states. Rows that are not finite, zones that
+        are not SafetyZones or repeated ids go through ``from_states`` (whose checks name them)."""
+        n = len(ids)
+        if not n:
+            return cls.empty()
+        total = 0.0
+        for row in positions:
+            total += row[0] + row[1] + row[2]
+        for row in velocities:
+            total += row[0] + row[1] + row[2]
+        if (not math.isfinite(total) or len(set(ids)) != n or len(positions) != n or len(velocities) != n
+                or len(zones) != n or not all(type(z) is SafetyZones for z in zones)
+                or not all(type(i) is int for i in ids)):
+            return cls.from_states([ObstacleState(i, p, v, z, ObstacleKind.MOVING)
+                                    for i, p, v, z in zip(ids, positions, velocities, zones)])
+        obj = object.__new__(cls)
+        obj.__dict__.update(covariance=None, static=_no_static(n), _lists=(
+            list(ids), positions, velocities, [z.collision_radius_m for z in zones],
+            [z.safety_radius_m for z in zones], [z.action_radius_m for z in zones],
+            [z.detection_radius_m for z in zones], False))
         return obj
 
     def lists(self) -> tuple:

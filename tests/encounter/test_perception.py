@@ -93,3 +93,30 @@ def test_predictive_planner_keys_are_bounded_and_new_keys_leave_the_seeds_alone(
     d["planner"]["horizon_s"] = 90.0
     with pytest.raises(ScenarioError, match=r"planner\.horizon_s = 90\.0: must be <= 60"):
         scenario_from_dict(d)
+
+
+def test_moving_set_is_the_set_of_checked_states():
+    """ObstacleSet.from_moving (the planning hook's rows of floats) holds what from_states of the
+    ObstacleStates holds; rows it cannot vouch for go through the states' checks."""
+    from planners.obstacle import ObstacleKind, ObstacleSet, ObstacleState
+    from planners.zones import ZonePolicy
+
+    rng = np.random.default_rng(4)
+    pol = ZonePolicy()
+    ids = [3, 7, 11]
+    P = rng.normal(size=(3, 3)) * 50
+    W = rng.normal(size=(3, 3)) * 5
+    Z = [pol.zones(1.0 + i, np.array([0.0, 20.0, 0.0]), W[i]) for i in range(3)]
+    fast = ObstacleSet.from_moving(ids, P.tolist(), W.tolist(), Z)
+    ref = ObstacleSet.from_states([ObstacleState(i, p, w, z, ObstacleKind.MOVING) for i, p, w, z in zip(ids, P, W, Z)])
+    assert fast.lists() == ref.lists()
+    for name in ("track_id", "position_m", "velocity_mps", "collision_radius_m", "safety_radius_m",
+                 "action_radius_m", "detection_radius_m", "static"):
+        assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
+    assert fast.covariance is None and len(ObstacleSet.from_moving([], [], [], [])) == 0
+    bad = P.tolist()
+    bad[1][2] = float("nan")
+    with pytest.raises(ValueError, match="position_m"):
+        ObstacleSet.from_moving(ids, bad, W.tolist(), Z)
+    with pytest.raises(ValueError, match="unique"):
+        ObstacleSet.from_moving([3, 3, 11], P.tolist(), W.tolist(), Z)

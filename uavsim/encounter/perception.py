@@ -36,6 +36,8 @@ def track_obstacles(tracks, fits: dict[int, Any], prior_radius_m: float, policy:
     """``sensors`` mode: the tracks (and their fits: ``center_m``, ``t_ref_s``, ``bounding_radius_m``) as
     obstacles at ``t_s``; ``rows`` (if given) gets one track-log row per track; ``with_covariance``: each
     with its track's 6x6 state covariance (the predictive planners' margins)."""
+    if not with_covariance:
+        return _moving_set(tracks, fits, prior_radius_m, policy, t_s, v_own, rows)
     states = []
     for tr in tracks:
         v = tr.velocity_mps
@@ -52,6 +54,31 @@ def track_obstacles(tracks, fits: dict[int, Any], prior_radius_m: float, policy:
             rows.append((t_s, tr.track_id, *centre.tolist(), *v.tolist(), radius, fit is not None,
                          math.sqrt(c[0, 0] + c[1, 1] + c[2, 2])))
     return ObstacleSet.from_states(states)
+
+
+def _moving_set(tracks, fits: dict[int, Any], prior_radius_m: float, policy: ZonePolicy, t_s: float,
+                v_own: np.ndarray, rows: list | None) -> ObstacleSet:
+    """``track_obstacles`` without covariances: the same arithmetic per track, the set built from
+    rows of floats (``ObstacleSet.from_moving``) instead of one checked ObstacleState per track."""
+    ids, P, W, Z = [], [], [], []
+    for tr in tracks:
+        v = tr.velocity_mps
+        fit = fits.get(tr.track_id)
+        if fit is not None:
+            centre = fit.center_m + v * (t_s - fit.t_ref_s)
+            radius = max(fit.bounding_radius_m, prior_radius_m)
+        else:
+            centre, radius = tr.position_m + v * (t_s - tr.t_s), prior_radius_m
+        c, w = centre.tolist(), v.tolist()
+        ids.append(tr.track_id)
+        P.append(c)
+        W.append(w)
+        Z.append(policy.zones(radius, v_own, v))
+        if rows is not None:
+            cov = tr.covariance
+            rows.append((t_s, tr.track_id, *c, *w, radius, fit is not None,
+                         math.sqrt(cov[0, 0] + cov[1, 1] + cov[2, 2])))
+    return ObstacleSet.from_moving(ids, P, W, Z)
 
 
 def truth_obstacles(world, t_s: float, p_own: np.ndarray, v_own: np.ndarray, range_m: float, policy: ZonePolicy,
