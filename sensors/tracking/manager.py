@@ -204,7 +204,7 @@ class TrackManager:
         fast = None if other else radar_costs(cart, dets)   # a radar scan: one compiled call
         if fast is not None:
             d2, R, sig = fast
-            dim = np.full(d2.shape, 3, dtype=int)
+            dim = None   # 3 for every pair: made below only if a detection is left unassigned
         else:
             d2, dim, R = costs(cart, other, dets)
             sig = None
@@ -236,6 +236,8 @@ class TrackManager:
         if self.score is not None:
             self._score_misses(live, updated, dets)
         if assoc.unassigned_detections:
+            if dim is None:
+                dim = np.full(d2.shape, 3, dtype=int)
             excl = chi2_thresholds(self.exclusion_probability, dim) if d2.size else None
             new: list[_Entry] = []
             for j in assoc.unassigned_detections:
