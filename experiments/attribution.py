@@ -117,6 +117,15 @@ def plan_runs(scenarios: list[dict[str, Any]], planners: tuple[str, ...],
     return flights, avoid
 
 
+def baseline_flights(scenarios: list[dict[str, Any]], conditions: tuple[str, ...]) -> list[RunSpec]:
+    """Every encounter without avoidance (``[planner] kind = "none"``, oracle perception: no sensor
+    matters) once per turbulence level of ``conditions``: how many collision courses the air alone
+    turns into misses, the reference the conditions' collision counts need."""
+    levels = list(dict.fromkeys(condition(c).turbulence for c in conditions))
+    return [RunSpec(apply(_flight(sc, "none", "radar", "oracle"), "perfect" if level == "none" else level),
+                    {"encounter": j, "baseline": level}) for level in levels for j, sc in enumerate(scenarios)]
+
+
 def condition_of(run: RunSpec) -> str:
     """The condition a flight of ``plan_runs`` is flown under."""
     return run.label.get("condition", "perfect")
@@ -227,7 +236,8 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
     print(f"attribution: {n} encounters x {len(planners)} avoiders x {len(conditions)} conditions: {len(flights)} "
           f"flights, {len(avoid_runs)} avoidability searches -> {out}")
     run_sweep(avoid_runs, AVOID_FN, out / "avoidability.jsonl", backend=backend, workers=workers)
-    run_sweep(flights, RUN_FN, out / "encounters.jsonl", backend=backend, workers=workers)
+    base = baseline_flights(scenarios, conditions) if len(conditions) > 1 else []
+    run_sweep(flights + base, RUN_FN, out / "encounters.jsonl", backend=backend, workers=workers)
     avoid = [rec["result"] for rec in ordered_results(avoid_runs, out / "avoidability.jsonl")]
     flown = ordered_results(flights, out / "encounters.jsonl")
     if len(flown) != len(flights) or len(avoid) != len(avoid_runs):
@@ -239,6 +249,11 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, workers: int = 
         for key in ("head_to_head", "attribution"):
             figs[key] += [{"condition": cond, **row} for row in part[key]]
     figs["conditions"] = list(conditions)
+    figs["no_avoidance"] = []
+    for level in dict.fromkeys(r.label["baseline"] for r in base):
+        ms = [_metrics(rec) for r, rec in zip(base, ordered_results(base, out / "encounters.jsonl"))
+              if r.label["baseline"] == level]
+        figs["no_avoidance"].append({"turbulence": level, **_rate(sum(bool(m["collision"]) for m in ms), len(ms))})
     figs["encounters"] = n
     figs["unavoidable_at_t0"] = _rate(sum(not a["avoidable"] for a in avoid), n)
     figs["latest_decision_s_median"] = float(np.nanmedian([a["latest_decision_s"] for a in avoid
@@ -333,8 +348,12 @@ def _report(out: Path, figs: dict[str, Any]) -> None:
             f"(95 % Wilson intervals)\n\n{markdown_table(head)}\n\n## Collisions with sensors, by cause\n\n"
             f"{markdown_table(att)}\n\n![attribution](attribution.png)\n")
     if multi:
+        none = [{"turbulence": b["turbulence"], "collisions without avoidance": f"{b['k']}/{b['n']}",
+                 "rate %": f"{_pct(b['rate'])} [{_pct(b['ci_lo'])}, {_pct(b['ci_hi'])}]"} for b in figs["no_avoidance"]]
         text += ("\n## By condition\n\n" + "\n".join(f"- `{c}`: {condition(c).label}" for c in figs["conditions"])
-                 + "\n\n![collisions by condition](attribution_conditions.png)\n")
+                 + "\n\n![collisions by condition](attribution_conditions.png)\n\n"
+                 "The same encounters without avoidance (planner none), per turbulence level:\n\n"
+                 + markdown_table(none) + "\n")
     (out / "report.md").write_text(text)
 
 

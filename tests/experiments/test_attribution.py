@@ -64,3 +64,14 @@ def test_conditions_add_flights_and_leave_the_perfect_ones_as_shipped():
     assert len(moderate) == len(plain) and not {r.key for r in moderate} & {r.key for r in plain}
     for p, q in zip(plain, moderate):
         assert q.config == apply(p.config, "moderate") and q.label == {**p.label, "condition": "moderate"}
+
+
+def test_no_avoidance_baselines_fly_each_turbulence_level_once():
+    from experiments import sensor_orientation as ch8
+
+    scen = ch8.scenarios(ch8.StudyConfig(n_scenarios=3, n_obstacles_max=2), 0)
+    base = A.baseline_flights(scen, ("perfect", "imperfect", "moderate", "cluttered_moderate"))
+    assert [(r.label["baseline"], r.label["encounter"]) for r in base] == [
+        (level, j) for level in ("none", "moderate") for j in range(3)]
+    assert all(r.config["planner"]["kind"] == "none" and r.config["perception"] == {"mode": "oracle"} for r in base)
+    assert all(("wind" in r.config) == (r.label["baseline"] == "moderate") for r in base)
