@@ -104,5 +104,5 @@ def apply(config: dict[str, Any], name: str) -> dict[str, Any]:
             sensor["imperfect"] = _imperfect_keys(sensor, c.imperfect)
         out.setdefault("tracking", {})["confirmation"] = "score"
     if c.turbulence != "none":
-        out["wind"] = {**out.get("wind", {}), "turbulence": c.turbulence}
+        out["wind"] = {**(out.get("wind") or {}), "turbulence": c.turbulence}
     return out
