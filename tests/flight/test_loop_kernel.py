@@ -200,6 +200,10 @@ def _encounter_both(name: str, duration_s: float | None, monkeypatch) -> None:
     from uavsim.encounter.scenario import load_scenario, scenario_from_dict, scenario_to_dict
     from uavsim.paths import scenario_path
 
+    from uavsim.flight import compiled_loop
+
+    # the comparison means something only if the kernel really flies the "compiled" run
+    assert compiled_loop.FAST.is_on(), compiled_loop.FAST.state
     s = load_scenario(scenario_path(name))
     if duration_s is not None:
         d = scenario_to_dict(s)
