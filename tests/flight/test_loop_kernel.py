@@ -198,9 +198,8 @@ def test_uavsim_loop_switch(monkeypatch):
 def _encounter_both(name: str, duration_s: float | None, monkeypatch) -> None:
     from uavsim.encounter.closed_loop import run_encounter
     from uavsim.encounter.scenario import load_scenario, scenario_from_dict, scenario_to_dict
-    from uavsim.paths import scenario_path
-
     from uavsim.flight import compiled_loop
+    from uavsim.paths import scenario_path
 
     # the comparison means something only if the kernel really flies the "compiled" run
     assert compiled_loop.FAST.is_on(), compiled_loop.FAST.state
