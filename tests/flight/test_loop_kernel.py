@@ -195,7 +195,8 @@ def test_uavsim_loop_switch(monkeypatch):
         Runner(FlightScenario(duration_s=1.0))
 
 
-def _encounter_both(name: str, duration_s: float | None, monkeypatch) -> None:
+def _encounter_both(name: str, duration_s: float | None, monkeypatch) -> int:
+    """Fly ``name`` by both loops and assert they agree bit for bit; returns the columns compared."""
     from uavsim.encounter.closed_loop import run_encounter
     from uavsim.encounter.scenario import load_scenario, scenario_from_dict, scenario_to_dict
     from uavsim.flight import compiled_loop
@@ -221,6 +222,7 @@ def _encounter_both(name: str, duration_s: float | None, monkeypatch) -> None:
                                                                          len(b.tracks))
     assert [(d.t_s, d.sensor_id, tuple(d.value)) for d in a.detections] == \
         [(d.t_s, d.sensor_id, tuple(d.value)) for d in b.detections]
+    return len(a.trajectory)
 
 
 SHIPPED = ("standard", "head_on", "angled_30", "random_5")
@@ -229,13 +231,13 @@ SHIPPED = ("standard", "head_on", "angled_30", "random_5")
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_scenario_prefix_is_the_reference_bit_for_bit(name, monkeypatch):
     """The first 3 s of every shipped scenario (sensors, tracking, planning, moving obstacles), both loops."""
-    _encounter_both(name, 3.0, monkeypatch)
+    assert _encounter_both(name, 3.0, monkeypatch) >= 20  # every trajectory column compared
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_scenario_in_full_is_the_reference_bit_for_bit(name, monkeypatch):
-    _encounter_both(name, None, monkeypatch)
+    assert _encounter_both(name, None, monkeypatch) >= 20
 
 
 def test_laser_ticks_that_see_nothing_run_in_the_kernel_and_are_counted(monkeypatch):

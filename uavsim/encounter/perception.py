@@ -41,19 +41,28 @@ def track_obstacles(tracks, fits: dict[int, Any], prior_radius_m: float, policy:
     states = []
     for tr in tracks:
         v = tr.velocity_mps
-        fit = fits.get(tr.track_id)
-        if fit is not None:
-            centre = fit.center_m + v * (t_s - fit.t_ref_s)
-            radius = max(fit.bounding_radius_m, prior_radius_m)
-        else:
-            centre, radius = tr.position_m + v * (t_s - tr.t_s), prior_radius_m
+        centre, radius, fitted = _centre_radius(tr, fits, prior_radius_m, t_s)
         states.append(ObstacleState(tr.track_id, centre, v, policy.zones(radius, v_own, v), ObstacleKind.MOVING,
-                                    covariance=tr.covariance if with_covariance else None))
+                                    covariance=tr.covariance))
         if rows is not None:
-            c = tr.covariance
-            rows.append((t_s, tr.track_id, *centre.tolist(), *v.tolist(), radius, fit is not None,
-                         math.sqrt(c[0, 0] + c[1, 1] + c[2, 2])))
+            rows.append(_log_row(t_s, tr, centre.tolist(), v.tolist(), radius, fitted))
     return ObstacleSet.from_states(states)
+
+
+def _centre_radius(tr, fits: dict[int, Any], prior_radius_m: float, t_s: float) -> tuple[np.ndarray, float, bool]:
+    """A track's obstacle centre at t_s [m], its radius [m] and whether a fit gave them: the fit's centre
+    moved with the track's velocity and its bounding radius (at least the prior), else the track itself."""
+    v = tr.velocity_mps
+    fit = fits.get(tr.track_id)
+    if fit is not None:
+        return fit.center_m + v * (t_s - fit.t_ref_s), max(fit.bounding_radius_m, prior_radius_m), True
+    return tr.position_m + v * (t_s - tr.t_s), prior_radius_m, False
+
+
+def _log_row(t_s: float, tr, c: list, w: list, radius: float, fitted: bool) -> tuple:
+    """One track-log row: time, id, centre, velocity, radius, fitted, position sigma (trace of P) [m]."""
+    cov = tr.covariance
+    return (t_s, tr.track_id, *c, *w, radius, fitted, math.sqrt(cov[0, 0] + cov[1, 1] + cov[2, 2]))
 
 
 def _moving_set(tracks, fits: dict[int, Any], prior_radius_m: float, policy: ZonePolicy, t_s: float,
@@ -63,21 +72,14 @@ def _moving_set(tracks, fits: dict[int, Any], prior_radius_m: float, policy: Zon
     ids, P, W, Z = [], [], [], []
     for tr in tracks:
         v = tr.velocity_mps
-        fit = fits.get(tr.track_id)
-        if fit is not None:
-            centre = fit.center_m + v * (t_s - fit.t_ref_s)
-            radius = max(fit.bounding_radius_m, prior_radius_m)
-        else:
-            centre, radius = tr.position_m + v * (t_s - tr.t_s), prior_radius_m
+        centre, radius, fitted = _centre_radius(tr, fits, prior_radius_m, t_s)
         c, w = centre.tolist(), v.tolist()
         ids.append(tr.track_id)
         P.append(c)
         W.append(w)
         Z.append(policy.zones(radius, v_own, v))
         if rows is not None:
-            cov = tr.covariance
-            rows.append((t_s, tr.track_id, *c, *w, radius, fit is not None,
-                         math.sqrt(cov[0, 0] + cov[1, 1] + cov[2, 2])))
+            rows.append(_log_row(t_s, tr, c, w, radius, fitted))
     return ObstacleSet.from_moving(ids, P, W, Z)
 
 
