@@ -153,3 +153,46 @@ def test_max_bank_counts_up_to_the_first_collision():
     m2 = compute_metrics(t, pos, roll2, [ObstacleTruth(ShapeConfig(kind="sphere", radius_m=2.0), cen)], zones,
                          np.array([[0, 0, 100.0], [0, 500, 100]]))
     assert m2.max_bank_deg == pytest.approx(30.0)
+
+
+def _random_outside(rng, axes, m, n):
+    """Points outside |x/a|^m + ... = 1 in the first octant: near the surface, far, on the axes and planes."""
+    d = np.abs(rng.normal(size=(n, 3)))
+    d /= np.sum((d / axes) ** m, axis=1)[:, None] ** (1.0 / m)   # onto the surface
+    scale = np.concatenate([1.0 + 10.0 ** rng.uniform(-9, -1, n // 2), rng.uniform(1.1, 300.0, n - n // 2)])
+    q = d * scale[:, None]
+    q[:5, 1:] = 0.0   # on the x axis
+    q[5:10, 2] = 0.0  # in the z = 0 plane
+    return q
+
+
+@pytest.mark.parametrize("m", [2.0, 3.0])
+def test_compiled_inner_bisection_is_the_numpy_one_bit_for_bit(m, monkeypatch):
+    """uavsim.encounter.metrics_kernels runs the same 48 halvings per point as the numpy loop: every
+    distance equal to the last bit (the studies' tables depend on these metrics)."""
+    from uavsim.encounter import metrics as M
+    from uavsim.encounter import metrics_kernels as mk
+
+    assert mk.FAST.is_on()
+    rng = np.random.default_rng(11)
+    for axes in (np.array([3.0, 1.5, 1.0]), np.array([2.0, 2.0, 2.0]), np.array([40.0, 0.3, 7.0])):
+        q = _random_outside(rng, axes, m, 400)
+        fast = M._project_distance(q, axes, m)
+        monkeypatch.setattr(mk, "SQUARE_EXPONENTS", ())
+        ref = M._project_distance(q, axes, m)
+        monkeypatch.undo()
+        assert fast.tobytes() == ref.tobytes()
+
+
+def test_bisection_distance_against_closed_forms():
+    """The projection (not the sphere shortcut) on a sphere, |q| - r, and on a spheroid's equator and pole
+    (q on an axis: the distance along it), to 1e-9 m."""
+    from uavsim.encounter.metrics import _project_distance
+
+    rng = np.random.default_rng(5)
+    q = np.abs(rng.normal(size=(200, 3))) * rng.uniform(0.5, 50.0, (200, 1)) + 2.5
+    got = _project_distance(q, np.array([2.0, 2.0, 2.0]), 2.0)
+    assert np.max(np.abs(got - (np.linalg.norm(q, axis=1) - 2.0))) < 1e-9
+    axes = np.array([3.0, 3.0, 1.0])
+    on_axes = np.array([[7.0, 0.0, 0.0], [0.0, 4.5, 0.0], [0.0, 0.0, 9.0]])
+    assert np.max(np.abs(_project_distance(on_axes, axes, 2.0) - [4.0, 1.5, 8.0])) < 1e-9

@@ -31,6 +31,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from uavsim.encounter import metrics_kernels as _mk
+
 INSTANT_S = 0.02
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz
 COLLISION_WEIGHT = 50
@@ -65,8 +67,12 @@ def _project_distance(q: np.ndarray, axes: np.ndarray, m: float) -> np.ndarray:
     u_q = q / axes  # normalised coordinates
     lo = np.full(q.shape[0], -40.0)
     hi = np.full(q.shape[0], 40.0)
+    buf = np.empty_like(u_q)
 
     def x_of(lam: np.ndarray) -> np.ndarray:
+        if m in _mk.SQUARE_EXPONENTS:   # the same halvings, compiled (uavsim.encounter.metrics_kernels)
+            _mk.inner_bisection(lam, q, u_q, axes, m, buf)
+            return buf
         # solve a u + lam m u^(m-1) / a = q  for u in [0, q/a]
         ulo = np.zeros_like(u_q)
         uhi = u_q.copy()
