@@ -321,6 +321,29 @@ class SensorHook:
         self.pending.extend(dets)
         return self.deliver(runner.time_s)
 
+    def quiet_test(self) -> dict | None:
+        """For a sensor with ``quiet_geometry`` (``sensors.devices.radar.Radar``): what the compiled physics
+        loop (``uavsim.flight.compiled_loop``) needs to run a tick that sees nothing without calling
+        ``tick``: ``mount`` (the sensor offset and boresight in body axes, the max range: a ray fixed to
+        the airframe), ``radar()`` (the sensor's obstacle table and cull parameters, or None while the test
+        may not be used: also while detections wait for their latency) and ``skipped(k)``, which counts k
+        such ticks as ``tick`` would. None for other sensors."""
+        geometry = getattr(self.sensor, "quiet_geometry", None)
+        if geometry is None:
+            return None
+        lat = self.sensor.config.latency_s
+        world = self.world
+
+        def radar():
+            return None if lat != 0.0 and self.pending else geometry(world)
+
+        def skipped(k: int) -> None:
+            self.n_measurements += k
+
+        m = self._rbs
+        mount = np.array((*self._off, m[0], m[3], m[6], 0.0, float(self.sensor.config.max_range_m)))
+        return {"radar": radar, "mount": mount, "skipped": skipped}
+
     def __call__(self, t_s: float, runner) -> None:
         """As a runner hook: measure at ``t_s`` and queue the detections (read them with ``deliver``)."""
         dets = self.sensor.measure(t_s, self.pose_from_runner(t_s, runner), self.world)

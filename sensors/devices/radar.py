@@ -213,6 +213,18 @@ class Radar(RadarReference):
                                                                                     np.zeros(m, np.int64), b[10])
         return b
 
+    def quiet_geometry(self, world) -> tuple[np.ndarray, np.ndarray] | None:
+        """What a compiled caller needs to tell an update that sees nothing from its cull alone
+        (``uavsim.flight.body_rays.radar_quiet``): (the obstacle table O (n, 11), par: min range, max
+        range, cone half-angle or -1), or None when that test is not the update's: the compiled update
+        not on (yet), this world's buffers not built, movers not on straight lines, or a subclass whose
+        ``measure`` may differ. An update whose cull leaves no candidate returns no detection, casts
+        nothing and uses no normal (``measure`` and ``_measure`` both start with that cull)."""
+        b = self._bufs
+        if type(self) is not Radar or _FAST.state != "on" or b is None or b[0] is not world or not b[1]:
+            return None
+        return b[2], b[7]
+
     def _fan_fallback(self, t, p0, R, rc, O, I, F, par, n_c, S_fan, res) -> None:
         """Step 3 for the candidates with status 2 (as ``_fan_stages``, compiled), movers held."""
         k = _k.fan_init(n_c, O, I, p0, R, par, S_fan)

@@ -254,14 +254,16 @@ def test_laser_ticks_that_see_nothing_run_in_the_kernel_and_are_counted(monkeypa
         monkeypatch.setenv("UAVSIM_LOOP", mode)
         world, runner, loop, _ = build(s)
         runner.run(4.0)
-        lasers = [h for h in loop.hooks if hasattr(h, "quiet_test")]
-        assert len(lasers) == 1
-        out.append(([m.n_measurements for m in lasers[0].hooks], loop.n_detections, runner.log.array.copy(),
-                    getattr(runner, "_loop_buffers", None)))
-    (na, da, la, _), (nb, db, lb, buf) = out
-    assert na == nb and na[0] == 4 * 388 + 1 and da == db
+        lasers = [h for h in loop.hooks if "lasers" in (h.quiet_test() or {})]
+        radars = [h for h in loop.hooks if "radar" in (h.quiet_test() or {})]
+        assert len(lasers) == 1 and len(radars) == 1
+        out.append(([m.n_measurements for m in lasers[0].hooks + radars], loop.n_detections, runner.log.array.copy(),
+                    getattr(runner, "_loop_buffers", None), [d.t_s for d in loop.detections]))
+    (na, da, la, _, ta), (nb, db, lb, buf, tb) = out
+    assert na == nb and na[0] == 4 * 388 + 1 and na[2] == 4 * 90 + 1 and da == db and ta == tb
     np.testing.assert_array_equal(la, lb)
     assert buf.st[Slot.L_SKIPPED] > 0.3 * na[0]   # the rest: at steps with a radar or planner tick, or near obstacles
+    assert buf.st[Slot.R_SKIPPED] > 0.2 * na[2]   # the radar's ticks with no obstacle in its reach
 
 
 def test_without_a_gate_or_with_contacts_off_the_kernel_is_the_reference():

@@ -17,7 +17,9 @@ decides whether to cast at all:
    the same geom bounding spheres, so a culled ray is a miss.
 
 It returns a bit mask of the lasers to cast (bit k: laser k), or -1 when t
-lies outside [t0, t1] (the caller raises). ``tests/sensors/devices/test_laser_group.py``
+lies outside [t0, t1] (the caller raises). ``radar_quiet`` is the same for a radar
+(``sensors.devices.radar``): its boresight is a ray fixed to the airframe, and a tick whose
+cull leaves no obstacle candidate sees nothing. ``tests/sensors/devices/test_laser_group.py``
 checks it against the Python reference on random rays.
 """
 
@@ -114,6 +116,41 @@ def segment_may_hit(px: float, py: float, pz: float, dx: float, dy: float, dz: f
     return False
 
 
+@numba.njit(cache=True)
+def radar_quiet(t: float, t0: float, t1: float, qa: np.ndarray, qb: np.ndarray, mount: np.ndarray,
+                par: np.ndarray, obs: np.ndarray, rot: np.ndarray, rays: np.ndarray) -> int:
+    """Whether a radar tick at t sees nothing by its cull alone (``sensors.devices.radar_kernels.cull``
+    with no candidate: ``Radar.measure`` then returns no detection, draws no noise and casts nothing).
+
+    The sensor's position and boresight (the first column of its rotation) at t are those of a ray fixed
+    to the airframe: ``mount`` (1, 8) is (offset, boresight column of the body-to-sensor rotation, 0,
+    max range), through ``laser_tick_geometry`` (the arithmetic of ``SensorHook.pose_from_runner``).
+    par: min range, max range, cone half-angle (< 0: none) [m, m, rad]; obs (n, >= 7): per obstacle
+    A (0:3), V (3:6) of its centre A + V t and its bounding radius (6). Returns 1 (quiet), 0 (a
+    candidate: the tick runs in Python) or -1 (t outside [t0, t1]: Python raises)."""
+    empty = np.zeros((0, 6))
+    if laser_tick_geometry(t, t0, t1, qa, qb, mount, False, empty, np.zeros((0, 4)), np.zeros((0, 7)), rot,
+                           rays) < 0:
+        return -1
+    px, py, pz, bx, by, bz = rays[0, 0], rays[0, 1], rays[0, 2], rays[0, 3], rays[0, 4], rays[0, 5]
+    rmin, rmax, cone = par[0], par[1], par[2]
+    for i in range(obs.shape[0]):
+        cx = obs[i, 0] + obs[i, 3] * t
+        cy = obs[i, 1] + obs[i, 4] * t
+        cz = obs[i, 2] + obs[i, 5] * t
+        rx, ry, rz = cx - px, cy - py, cz - pz
+        d = math.sqrt(rx * rx + ry * ry + rz * rz)
+        r = obs[i, 6]
+        if d - r > rmax or d + r < rmin:
+            continue
+        if cone >= 0.0 and d > r:
+            c = max(-1.0, min(1.0, (rx * bx + ry * by + rz * bz) / d))
+            if math.acos(c) > cone + math.asin(min(r / d, 1.0)):
+                continue
+        return 0
+    return 1
+
+
 def _probe():
     """Two lasers between two poses, culled against a plane, a sphere and a mover."""
     k = sys.modules[__name__]
@@ -125,8 +162,13 @@ def _probe():
     movers = np.array([[40.0, -5.0, 99.0, 0.0, 2.0, 0.0, 1.5]])
     rot, rays = np.zeros(9), np.zeros((2, 6))
     mask = k.laser_tick_geometry(0.01, 0.0, 0.02, qa, qb, lasers, True, planes, spheres, movers, rot, rays)
-    return mask, rot, rays
+    mount = np.array([[0.4, 0.0, -0.1, 0.999, 0.0, 0.0447, 0.0, 120.0]])
+    obs = np.array([[30.0, 2.0, 100.0, 0.0, 0.0, 0.0, 3.0], [-50.0, 0.0, 100.0, 1.0, 0.0, 0.0, 2.0]])
+    par = np.array([0.3, 120.0, 0.9])
+    rrot, rrays = np.zeros(9), np.zeros((1, 6))
+    quiet = [k.radar_quiet(0.01, 0.0, 0.02, qa, qb, mount, par, obs[i:], rrot, rrays) for i in range(2)]
+    return mask, rot, rays, np.array(quiet), rrot, rrays
 
 
-FAST = fastpath.kernel_family("laser", "the laser tick's pose interpolation, rays and cull", [__name__], _probe,
-                              users=["sensors.devices.laser_kernel", "sensors.devices.laser_group"])
+FAST = fastpath.kernel_family("laser", "the laser tick's pose interpolation, rays and cull (and the radar's quiet test)",
+                              [__name__], _probe, users=["sensors.devices.laser_kernel", "sensors.devices.laser_group"])

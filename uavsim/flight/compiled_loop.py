@@ -105,7 +105,7 @@ def _quiet_hook(runner, b: _Buffers):
     st = b.st
     for h in runner._hooks:
         q = getattr(h.callback, "quiet_test", None)
-        if q is None:
+        if not isinstance(q, dict) or "lasers" not in q:   # (a hook object as the callback: its method)
             continue
         if b.quiet_hook is not h:
             b.quiet_hook, b.quiet = h, {k: np.ascontiguousarray(q[k], dtype=np.float64)
@@ -126,6 +126,40 @@ def _quiet_hook(runner, b: _Buffers):
         return h
     st[Slot.L_ON] = 0
     return None
+
+
+def _radar_hook(runner, b: _Buffers):
+    """The first hook whose callback carries a radar's ``quiet_test`` (``sensors.devices.base.SensorHook``):
+    (hook, its test); None if there is none. Whether the test may be used is asked at each entry into the
+    kernel (``_radar_ready``): the radar's compiled update must be on and its buffers built."""
+    for h in runner._hooks:
+        q = getattr(h.callback, "quiet_test", None)
+        if isinstance(q, dict) and "radar" in q:
+            b.radar_buf, b.radar_obs = np.zeros(26), None   # mount (1, 8), par (3), rot (9), rays (1, 6): R_BUF
+            b.radar_buf[0:8] = q["mount"]
+            b.st[Slot.R_BUF] = b.radar_buf.ctypes.data
+            b.f[FSlot.R_PHASE], b.f[FSlot.R_RATE] = h.phase_s, h.rate_hz
+            return h, q
+    b.st[Slot.R_ON] = 0
+    return None
+
+
+def _radar_ready(rq, b: _Buffers) -> bool:
+    """Point the kernel at the radar's obstacle table if its quiet test may be used now (``st[R_ON]``)."""
+    g = rq[1]["radar"]()
+    st = b.st
+    if g is None:
+        st[Slot.R_ON] = 0
+        return False
+    obs, par = g
+    if obs is not b.radar_obs:   # (the radar keeps one table per world)
+        if obs.dtype != np.float64 or not obs.flags["C_CONTIGUOUS"] or obs.ndim != 2 or obs.shape[1] != 11:
+            raise ValueError(f"hook {rq[0].name!r}: the radar's obstacle table must be contiguous float64 (n, 11)")
+        b.radar_obs = obs   # kept alive with its address
+        b.radar_buf[8:11] = par[0:3]
+        st[Slot.R_OBS], st[Slot.N_ROBS] = obs.ctypes.data, len(obs)
+    st[Slot.R_ON] = 1
+    return True
 
 
 def _ap_to_object(ap: np.ndarray, autopilot) -> None:
@@ -176,21 +210,26 @@ def fly(runner, n_end: int) -> None:
     st[Slot.LOG] = log._data.ctypes.data
     sched = r._schedule
     qh = _quiet_hook(r, b)
+    rq = _radar_hook(r, b)
     try:
         while True:
             if r.command is not b.packed_command:
                 pack_command(r.command, b.cmd)
                 b.packed_command = r.command
-            if qh is None:
+            rh = rq[0] if rq is not None and _radar_ready(rq, b) else None
+            if qh is None and rh is None:
                 f[FSlot.NEXT_HOOK_T] = r._next_hook_t
-            else:   # the other hooks' next tick; the quiet hook's schedule
+            else:   # the other hooks' next tick; the quiet hooks' schedules
                 nxt = math.inf
                 for h in r._hooks:
-                    if h is not qh and h.t_next < nxt:
+                    if h is not qh and h is not rh and h.t_next < nxt:
                         nxt = h.t_next
                 f[FSlot.NEXT_HOOK_T] = nxt
-                st[Slot.L_K], f[FSlot.L_T] = qh.k, qh.t_next
-                skipped0 = int(st[Slot.L_SKIPPED])
+                if qh is not None:
+                    st[Slot.L_K], f[FSlot.L_T] = qh.k, qh.t_next
+                if rh is not None:
+                    st[Slot.R_K], f[FSlot.R_T] = rh.k, rh.t_next
+                skipped0, r_skipped0 = int(st[Slot.L_SKIPPED]), int(st[Slot.R_SKIPPED])
             f[FSlot.NEXT_SCHED_T] = sched[r._sched_i][0] if r._sched_i < len(sched) else math.inf
             has_hooks = 1 if r._hooks else 0
             st[Slot.HAS_HOOKS] = has_hooks
@@ -206,8 +245,13 @@ def fly(runner, n_end: int) -> None:
                 r._prev_t, r._prev_n = (n - 1) * dt, n - 1
             if qh is not None and st[Slot.L_SKIPPED] != skipped0:
                 qh.k, qh.t_next = int(st[Slot.L_K]), float(f[FSlot.L_T])
-                r._next_hook_t = qh.t_next if qh.t_next < nxt else nxt
                 qh.callback.quiet_test["skipped"](int(st[Slot.L_SKIPPED]) - skipped0)
+            if rh is not None and st[Slot.R_SKIPPED] != r_skipped0:
+                rh.k, rh.t_next = int(st[Slot.R_K]), float(f[FSlot.R_T])
+                rh.callback.quiet_test["skipped"](int(st[Slot.R_SKIPPED]) - r_skipped0)
+            if (qh is not None and st[Slot.L_SKIPPED] != skipped0) or (rh is not None and
+                                                                       st[Slot.R_SKIPPED] != r_skipped0):
+                r._next_hook_t = min(h.t_next for h in r._hooks)
             if status == DONE:
                 return
             if status == GATE:

@@ -14,8 +14,9 @@ floating-point order). It returns to Python, with a status, when Python must act
 ``GROUND``      before a step: z below the minimum altitude (Python raises ``GroundCollision``)
 ``WARNED``      after ``mj_step``: MuJoCo counted a warning (Python finishes the step: its checks raise)
 ``HOOKS``       after ``mj_step``: hook ticks are due (Python fires them, then resumes the step here); the
-                ticks of a hook with a *quiet test* (a laser group: rays fixed to the airframe) whose rays
-                reach no bounding volume see nothing, and are counted here instead
+                ticks of a hook with a *quiet test* that would see nothing (a laser group whose rays, fixed
+                to the airframe, reach no bounding volume; a radar whose cull leaves no candidate) are
+                counted here instead
 ``CONTROL``     at a control tick Python must run: contacts possible (the contact scan), the 10th check
                 (MuJoCo's warnings), a scheduled command, or a numeric check failed (Python raises)
 =============  ========================================================================================
@@ -40,7 +41,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from uavsim.flight.aero_kernel import airframe_wrench
-from uavsim.flight.body_rays import laser_tick_geometry
+from uavsim.flight.body_rays import laser_tick_geometry, radar_quiet
 from uavsim.flight.contact_gate import contact_possible
 from uavsim.flight.flight_math import autopilot_update, log_row, state
 
@@ -58,13 +59,17 @@ class Slot:
     MODEL, DATA, MJ_STEP, QPOS, QVEL, XFRC, CONSTS, CONTROLS, MOCAP_POS, MOVE_A, MOVE_V = range(30, 41)
     BOXES, PLANES, GMOCAP, WARN, AP, AP_K, CMD, LOG, PREV, FLOATS = range(41, 51)
     L_TABLE, L_PLANES, L_SPHERES, L_MOVERS, L_ROT, L_RAYS = range(51, 57)
-    SIZE = 60
+    # a radar hook with a quiet test (uavsim.flight.body_rays.radar_quiet): on, tick index, ticks counted here,
+    # obstacles, the address of its obstacle table (n, 11) and of its float block (mount 8, par 3, rot 9, rays 6)
+    R_ON, R_K, R_SKIPPED, N_ROBS, R_OBS, R_BUF = range(57, 63)
+    SIZE = 64
 
 
 class FSlot:
     """Indices into the float64 vector at ``st[Slot.FLOATS]``."""
     DT, NEXT_HOOK_T, NEXT_SCHED_T, ZMIN, GATE_R, WIND_E, WIND_N, WIND_U, L_T, L_PHASE, L_RATE = range(11)
-    SIZE = 12
+    R_T, R_PHASE, R_RATE = range(11, 14)
+    SIZE = 16
 
 
 # the slots as module constants (numba freezes global ints; it does not read class attributes)
@@ -134,6 +139,16 @@ _S_L_RAYS = Slot.L_RAYS
 _F_L_T = FSlot.L_T
 _F_L_PHASE = FSlot.L_PHASE
 _F_L_RATE = FSlot.L_RATE
+_S_R_ON = Slot.R_ON
+_S_R_K = Slot.R_K
+_S_R_SKIPPED = Slot.R_SKIPPED
+_S_N_ROBS = Slot.N_ROBS
+_S_R_OBS = Slot.R_OBS
+_S_R_BUF = Slot.R_BUF
+_F_R_T = FSlot.R_T
+_F_R_PHASE = FSlot.R_PHASE
+_F_R_RATE = FSlot.R_RATE
+_F_SIZE = FSlot.SIZE
 
 _I8P = ir.IntType(8).as_pointer()
 
@@ -231,41 +246,61 @@ def _control_and_log(st, f, n, qpos, qvel) -> int:
 @numba.njit(cache=True)
 def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
     """Whether hook ticks due at step n need Python: the runner's test (``Runner._advance``: n dt >= the next
-    tick - 1e-9 dt), except that due ticks of the quiet-test hook whose rays all miss every bounding volume
-    (``laser_tick_geometry``'s mask 0: the tick would see nothing) are counted and passed here, those before
-    any other hook's tick of this step (later ones follow that hook in Python, as in the reference)."""
+    tick - 1e-9 dt), except that the due ticks of the quiet-test hooks that would see nothing are counted and
+    passed here: a laser group's whose rays all miss every bounding volume (``laser_tick_geometry``'s mask
+    0) and a radar's whose cull leaves no candidate (``radar_quiet``), each hook's in time order up to its
+    first tick that would see something. Such a tick only counts a measurement in the reference (no
+    detection, no ray, no random draw, nothing another hook reads or writes), so where it falls among the
+    other hooks' ticks of the step does not matter; every other due tick goes to Python, in the
+    reference's order."""
     nxt_py = f[_F_NEXT_HOOK_T]   # the next tick of the other hooks
-    on = st[_S_L_ON] != 0
-    nxt = f[_F_L_T] if on and f[_F_L_T] < nxt_py else nxt_py
+    lon, ron = st[_S_L_ON] != 0, st[_S_R_ON] != 0
+    nxt = nxt_py
+    if lon and f[_F_L_T] < nxt:
+        nxt = f[_F_L_T]
+    if ron and f[_F_R_T] < nxt:
+        nxt = f[_F_R_T]
     if not n * dt >= nxt - 1e-9 * dt:
         return False
     t_lim = n * dt + 1e-9 * dt   # Runner._fire_hooks' bound
-    if not on:
-        return True
-    py_due = nxt_py <= t_lim   # then only the quiet ticks before every other tick are run here (in time order,
-    # no other hook has run before them in the reference either); the rest go to Python
-    nl = st[_S_N_LASERS]
-    table = numba.carray(_f64p(st[_S_L_TABLE]), (nl, 8))
-    planes = numba.carray(_f64p(st[_S_L_PLANES]), (st[_S_N_LPLANES], 6))
-    spheres = numba.carray(_f64p(st[_S_L_SPHERES]), (st[_S_N_LSPHERES], 4))
-    movers = numba.carray(_f64p(st[_S_L_MOVERS]), (st[_S_N_LMOVERS], 7))
-    rot, rays = _arr(st, _S_L_ROT, 9), numba.carray(_f64p(st[_S_L_RAYS]), (nl, 6))
-    while f[_F_L_T] <= t_lim and not (py_due and f[_F_L_T] >= nxt_py):
-        mask = laser_tick_geometry(f[_F_L_T], (n - 1) * dt, n * dt, prev, qpos, table, st[_S_L_CULL] != 0, planes,
-                                   spheres, movers, rot, rays)
-        if mask != 0:
-            return True   # a ray to cast (or a tick outside the step): the hook's own tick in Python
-        k = st[_S_L_K] + 1
-        st[_S_L_K] = k
-        f[_F_L_T] = f[_F_L_PHASE] + k / f[_F_L_RATE]
-        st[_S_L_SKIPPED] += 1
-    return py_due
+    need = nxt_py <= t_lim
+    t0, t1 = (n - 1) * dt, n * dt
+    if lon and f[_F_L_T] <= t_lim:
+        nl = st[_S_N_LASERS]
+        table = numba.carray(_f64p(st[_S_L_TABLE]), (nl, 8))
+        planes = numba.carray(_f64p(st[_S_L_PLANES]), (st[_S_N_LPLANES], 6))
+        spheres = numba.carray(_f64p(st[_S_L_SPHERES]), (st[_S_N_LSPHERES], 4))
+        movers = numba.carray(_f64p(st[_S_L_MOVERS]), (st[_S_N_LMOVERS], 7))
+        rot, rays = _arr(st, _S_L_ROT, 9), numba.carray(_f64p(st[_S_L_RAYS]), (nl, 6))
+        while f[_F_L_T] <= t_lim:
+            if laser_tick_geometry(f[_F_L_T], t0, t1, prev, qpos, table, st[_S_L_CULL] != 0, planes, spheres,
+                                   movers, rot, rays) != 0:
+                need = True   # a ray to cast (or a tick outside the step): the hook's own tick in Python
+                break
+            k = st[_S_L_K] + 1
+            st[_S_L_K] = k
+            f[_F_L_T] = f[_F_L_PHASE] + k / f[_F_L_RATE]
+            st[_S_L_SKIPPED] += 1
+    if ron and f[_F_R_T] <= t_lim:
+        b = st[_S_R_BUF]
+        mount, par = numba.carray(_f64p(b), (1, 8)), numba.carray(_f64p(b + 64), (3,))
+        rot, rays = numba.carray(_f64p(b + 88), (9,)), numba.carray(_f64p(b + 160), (1, 6))
+        obs = numba.carray(_f64p(st[_S_R_OBS]), (st[_S_N_ROBS], 11))
+        while f[_F_R_T] <= t_lim:
+            if radar_quiet(f[_F_R_T], t0, t1, prev, qpos, mount, par, obs, rot, rays) != 1:
+                need = True   # a candidate (or a tick outside the step): the radar's own tick in Python
+                break
+            k = st[_S_R_K] + 1
+            st[_S_R_K] = k
+            f[_F_R_T] = f[_F_R_PHASE] + k / f[_F_R_RATE]
+            st[_S_R_SKIPPED] += 1
+    return need
 
 
 @numba.njit(cache=True)
 def advance(st) -> int:
     """Step until ``st[N_END]`` or until Python must act (see the module docstring); returns the status."""
-    f = _arr(st, _S_FLOATS, 8)
+    f = _arr(st, _S_FLOATS, _F_SIZE)
     qpos, qvel, xfrc = _arr(st, _S_QPOS, 7), _arr(st, _S_QVEL, 6), _arr(st, _S_XFRC, 6)
     consts, controls = _arr(st, _S_CONSTS, 44), _arr(st, _S_CONTROLS, 4)
     nm = st[_S_N_MOVERS]
