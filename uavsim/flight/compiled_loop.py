@@ -211,47 +211,60 @@ def fly(runner, n_end: int) -> None:
     sched = r._schedule
     qh = _quiet_hook(r, b)
     rq = _radar_hook(r, b)
+    hooks = r._hooks
+    n_hooks = -1
+    S_N, S_LOG_N, S_N_CTRL, S_L_SKIPPED, S_R_SKIPPED = Slot.N, Slot.LOG_N, Slot.N_CTRL, Slot.L_SKIPPED, Slot.R_SKIPPED
     try:
         while True:
             if r.command is not b.packed_command:
                 pack_command(r.command, b.cmd)
                 b.packed_command = r.command
+            if len(hooks) != n_hooks:   # (a hook's callback may add hooks) the other hooks, without the quiet ones
+                n_hooks = len(hooks)
+                others = [h for h in hooks if h is not qh]
+                others_r = [h for h in others if rq is None or h is not rq[0]]
+                st[Slot.HAS_HOOKS] = has_hooks = 1 if hooks else 0
             rh = rq[0] if rq is not None and _radar_ready(rq, b) else None
             if qh is None and rh is None:
                 f[FSlot.NEXT_HOOK_T] = r._next_hook_t
             else:   # the other hooks' next tick; the quiet hooks' schedules
                 nxt = math.inf
-                for h in r._hooks:
-                    if h is not qh and h is not rh and h.t_next < nxt:
+                for h in (others if rh is None else others_r):
+                    if h.t_next < nxt:
                         nxt = h.t_next
                 f[FSlot.NEXT_HOOK_T] = nxt
                 if qh is not None:
                     st[Slot.L_K], f[FSlot.L_T] = qh.k, qh.t_next
                 if rh is not None:
                     st[Slot.R_K], f[FSlot.R_T] = rh.k, rh.t_next
-                skipped0, r_skipped0 = int(st[Slot.L_SKIPPED]), int(st[Slot.R_SKIPPED])
+                skipped0, r_skipped0 = int(st[S_L_SKIPPED]), int(st[S_R_SKIPPED])
             f[FSlot.NEXT_SCHED_T] = sched[r._sched_i][0] if r._sched_i < len(sched) else math.inf
-            has_hooks = 1 if r._hooks else 0
-            st[Slot.HAS_HOOKS] = has_hooks
-            st[Slot.N] = n0 = r.n
-            st[Slot.LOG_N] = log._n
-            ctrl0 = st[Slot.N_CTRL]
+            st[S_N] = n0 = r.n
+            st[S_LOG_N] = log._n
+            ctrl0 = int(st[S_N_CTRL])
             status = advance(st)
-            n = r.n = int(st[Slot.N])
-            log._n = int(st[Slot.LOG_N])
-            if st[Slot.N_CTRL] != ctrl0:
+            n = r.n = int(st[S_N])
+            log._n = int(st[S_LOG_N])
+            if st[S_N_CTRL] != ctrl0:
                 r._touching = set()   # the compiled control ticks had the collision stage off: no contacts
             if has_hooks and n > n0:
                 r._prev_t, r._prev_n = (n - 1) * dt, n - 1
-            if qh is not None and st[Slot.L_SKIPPED] != skipped0:
-                qh.k, qh.t_next = int(st[Slot.L_K]), float(f[FSlot.L_T])
-                qh.callback.quiet_test["skipped"](int(st[Slot.L_SKIPPED]) - skipped0)
-            if rh is not None and st[Slot.R_SKIPPED] != r_skipped0:
-                rh.k, rh.t_next = int(st[Slot.R_K]), float(f[FSlot.R_T])
-                rh.callback.quiet_test["skipped"](int(st[Slot.R_SKIPPED]) - r_skipped0)
-            if (qh is not None and st[Slot.L_SKIPPED] != skipped0) or (rh is not None and
-                                                                       st[Slot.R_SKIPPED] != r_skipped0):
-                r._next_hook_t = min(h.t_next for h in r._hooks)
+            if qh is not None or rh is not None:
+                moved = False
+                if qh is not None:
+                    k = int(st[S_L_SKIPPED]) - skipped0
+                    if k:
+                        qh.k, qh.t_next = int(st[Slot.L_K]), float(f[FSlot.L_T])
+                        qh.callback.quiet_test["skipped"](k)
+                        moved = True
+                if rh is not None:
+                    k = int(st[S_R_SKIPPED]) - r_skipped0
+                    if k:
+                        rh.k, rh.t_next = int(st[Slot.R_K]), float(f[FSlot.R_T])
+                        rh.callback.quiet_test["skipped"](k)
+                        moved = True
+                if moved:
+                    r._next_hook_t = min(h.t_next for h in hooks)
             if status == DONE:
                 return
             if status == GATE:
