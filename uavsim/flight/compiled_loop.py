@@ -214,6 +214,7 @@ def fly(runner, n_end: int) -> None:
     hooks = r._hooks
     n_hooks = -1
     S_N, S_LOG_N, S_N_CTRL, S_L_SKIPPED, S_R_SKIPPED = Slot.N, Slot.LOG_N, Slot.N_CTRL, Slot.L_SKIPPED, Slot.R_SKIPPED
+    sv, fv = memoryview(st), memoryview(f)   # (element access in plain ints and floats: cheaper than numpy's)
     try:
         while True:
             if r.command is not b.packed_command:
@@ -223,44 +224,44 @@ def fly(runner, n_end: int) -> None:
                 n_hooks = len(hooks)
                 others = [h for h in hooks if h is not qh]
                 others_r = [h for h in others if rq is None or h is not rq[0]]
-                st[Slot.HAS_HOOKS] = has_hooks = 1 if hooks else 0
+                sv[Slot.HAS_HOOKS] = has_hooks = 1 if hooks else 0
             rh = rq[0] if rq is not None and _radar_ready(rq, b) else None
             if qh is None and rh is None:
-                f[FSlot.NEXT_HOOK_T] = r._next_hook_t
+                fv[FSlot.NEXT_HOOK_T] = r._next_hook_t
             else:   # the other hooks' next tick; the quiet hooks' schedules
                 nxt = math.inf
                 for h in (others if rh is None else others_r):
                     if h.t_next < nxt:
                         nxt = h.t_next
-                f[FSlot.NEXT_HOOK_T] = nxt
+                fv[FSlot.NEXT_HOOK_T] = nxt
                 if qh is not None:
-                    st[Slot.L_K], f[FSlot.L_T] = qh.k, qh.t_next
+                    sv[Slot.L_K], fv[FSlot.L_T] = qh.k, qh.t_next
                 if rh is not None:
-                    st[Slot.R_K], f[FSlot.R_T] = rh.k, rh.t_next
-                skipped0, r_skipped0 = int(st[S_L_SKIPPED]), int(st[S_R_SKIPPED])
-            f[FSlot.NEXT_SCHED_T] = sched[r._sched_i][0] if r._sched_i < len(sched) else math.inf
-            st[S_N] = n0 = r.n
-            st[S_LOG_N] = log._n
-            ctrl0 = int(st[S_N_CTRL])
+                    sv[Slot.R_K], fv[FSlot.R_T] = rh.k, rh.t_next
+                skipped0, r_skipped0 = sv[S_L_SKIPPED], sv[S_R_SKIPPED]
+            fv[FSlot.NEXT_SCHED_T] = sched[r._sched_i][0] if r._sched_i < len(sched) else math.inf
+            sv[S_N] = n0 = r.n
+            sv[S_LOG_N] = log._n
+            ctrl0 = sv[S_N_CTRL]
             status = advance(st)
-            n = r.n = int(st[S_N])
-            log._n = int(st[S_LOG_N])
-            if st[S_N_CTRL] != ctrl0:
+            n = r.n = sv[S_N]
+            log._n = sv[S_LOG_N]
+            if sv[S_N_CTRL] != ctrl0:
                 r._touching = set()   # the compiled control ticks had the collision stage off: no contacts
             if has_hooks and n > n0:
                 r._prev_t, r._prev_n = (n - 1) * dt, n - 1
             if qh is not None or rh is not None:
                 moved = False
                 if qh is not None:
-                    k = int(st[S_L_SKIPPED]) - skipped0
+                    k = sv[S_L_SKIPPED] - skipped0
                     if k:
-                        qh.k, qh.t_next = int(st[Slot.L_K]), float(f[FSlot.L_T])
+                        qh.k, qh.t_next = sv[Slot.L_K], fv[FSlot.L_T]
                         qh.callback.quiet_test["skipped"](k)
                         moved = True
                 if rh is not None:
-                    k = int(st[S_R_SKIPPED]) - r_skipped0
+                    k = sv[S_R_SKIPPED] - r_skipped0
                     if k:
-                        rh.k, rh.t_next = int(st[Slot.R_K]), float(f[FSlot.R_T])
+                        rh.k, rh.t_next = sv[Slot.R_K], fv[FSlot.R_T]
                         rh.callback.quiet_test["skipped"](k)
                         moved = True
                 if moved:
@@ -268,8 +269,8 @@ def fly(runner, n_end: int) -> None:
             if status == DONE:
                 return
             if status == GATE:
-                on = st[Slot.CONTACTS_ON] == 0
-                st[Slot.CONTACTS_ON] = 1 if on else 0
+                on = sv[Slot.CONTACTS_ON] == 0
+                sv[Slot.CONTACTS_ON] = 1 if on else 0
                 opt.disableflags = flags_on if on else flags_off
                 if not on:
                     runner.contact_gate.n_closed += 1
@@ -280,14 +281,14 @@ def fly(runner, n_end: int) -> None:
             elif status == WARNED:   # the reference's post-step, all in Python
                 if r.data.time < (n - 0.5) * dt:   # MuJoCo reset the data
                     _ap_to_object(b.ap, r.autopilot)
-                    r._nchecks = int(st[Slot.NCHECKS])
+                    r._nchecks = int(sv[Slot.NCHECKS])
                     r._control()   # raises SimulationDiverged with MuJoCo's warning
                 if n * dt >= r._next_hook_t - 1e-9 * dt:
                     r._fire_hooks()
                 _python_control(r, b, n)
             elif status == HOOKS:
                 r._fire_hooks()
-                st[Slot.RESUME] = 1
+                sv[Slot.RESUME] = 1
             elif status == CONTROL:
                 _python_control(r, b, n)
             else:
