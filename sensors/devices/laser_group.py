@@ -5,7 +5,7 @@ makes one compiled call (``sensors.devices.laser_kernel.laser_tick_geometry``)
 that interpolates the body pose at the tick time as
 ``Runner.pose_floats_at`` does, forms each laser's origin p + R o and
 boresight R b and culls the rays that can reach no geom (exact: mj_ray culls
-by the same bounding spheres); then one ``RayCaster.ray`` per remaining
+by the same bounding spheres, and boxes are tested as boxes); then one ``RayCaster.ray`` per remaining
 laser at the tick time, and a Detection only on a hit in
 [min_range_m, max_range_m], drawn by that laser's own
 ``Rangefinder.detection_from_range`` (its own Generator, as ``measure``).
@@ -38,19 +38,19 @@ def is_simple_laser(sensor: Any) -> bool:
     return isinstance(sensor, Rangefinder) and sensor.single_ray and sensor.config.latency_s == 0.0
 
 
-def cull_geometry(world) -> tuple[bool, list, list, list | None]:
+def cull_geometry(world) -> tuple[bool, list, list, list | None, list]:
     """What a laser ray can hit, for the exact cull of ``laser_kernel.segment_may_hit``.
 
     (cull possible, planes [(c, n)], static bounding spheres [(c, r + eps)],
-    linear movers [(a, v, r + eps)] or None). The geoms are those the
-    raycaster sees (its static group, without the airframe body); movers are
+    linear movers [(a, v, r + eps)] or None, static boxes [(c, R row-major, half sizes + eps)]).
+    The geoms are those the raycaster sees (its static group, without the airframe body); movers are
     the raycaster's straight-line movers (any other motion: no cull). mj_ray
-    culls by the same ``geom_rbound`` spheres, so a ray that enters none of
-    them within max_range_m, and crosses no plane, is a miss.
+    culls by the same ``geom_rbound`` spheres and tests a box exactly, so a ray that enters none of
+    the spheres and boxes within max_range_m, and crosses no plane, is a miss.
     """
     rc, model, data = world.raycaster, world.model, world.data
     mask = rc.static_geomgroup if rc.static_geomgroup is not None else rc.geomgroup
-    planes, spheres = [], []
+    planes, spheres, boxes = [], [], []
     for g in range(model.ngeom):
         grp = int(model.geom_group[g])
         if grp > 5 or not mask[grp] or int(model.geom_bodyid[g]) == rc.bodyexclude or rc.mover_start <= g < rc.mover_stop:
@@ -59,16 +59,19 @@ def cull_geometry(world) -> tuple[bool, list, list, list | None]:
         if int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE):
             planes.append(c + tuple(float(v) for v in data.geom_xmat[g].reshape(3, 3)[:, 2]))
         elif int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_HFIELD) or not model.geom_rbound[g] > 0:
-            return False, [], [], None
+            return False, [], [], None, []
+        elif int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_BOX):
+            boxes.append(c + tuple(float(v) for v in data.geom_xmat[g]) +
+                         tuple(float(v) + CULL_EPS_M for v in model.geom_size[g]))
         else:
             spheres.append(c + (float(model.geom_rbound[g]) + CULL_EPS_M,))
     linear = rc.linear_mover_spheres() if rc.n_movers else None
     if rc.n_movers and (rc.static_geomgroup is None or linear is None):
-        return False, [], [], None
+        return False, [], [], None, []
     movers = [r[:6] + (r[6] + CULL_EPS_M,) for r in linear] if rc.n_movers else None
-    if len(spheres) + (len(movers) if movers else 0) > _CULL_MAX_SPHERES:
-        return False, [], [], None  # very many geoms: the cull loop would cost more than mj_ray's own culling
-    return True, planes, spheres, movers
+    if len(spheres) + len(boxes) + (len(movers) if movers else 0) > _CULL_MAX_SPHERES:
+        return False, [], [], None, []  # very many geoms: the cull loop would cost more than mj_ray's own culling
+    return True, planes, spheres, movers, boxes
 
 
 class LaserGroupHook:
@@ -101,10 +104,11 @@ class LaserGroupHook:
             self._table[n, 6], self._table[n, 7] = float(cfg.min_range_m), float(cfg.max_range_m)
         self._members = [(h, h.sensor, float(h.sensor.config.min_range_m), float(h.sensor.config.max_range_m))
                          for h in self.hooks]
-        cull, planes, spheres, movers = cull_geometry(world)
+        cull, planes, spheres, movers, boxes = cull_geometry(world)
         self._cull = cull
         self._planes = np.array(planes, dtype=float).reshape(-1, 6)
         self._spheres = np.array(spheres, dtype=float).reshape(-1, 4)
+        self._boxes = np.array(boxes, dtype=float).reshape(-1, 15)
         self._movers = np.array(movers or [], dtype=float).reshape(-1, 7)
         self._rot, self._rays = np.empty(9), np.empty((len(self.hooks), 6))
         self._ray = world.raycaster.ray
@@ -114,7 +118,7 @@ class LaserGroupHook:
         t0, t1, prev_q, cur_q = runner.step_endpoints()
         rot, rays = self._rot, self._rays
         mask = laser_tick_geometry(t_s, t0, t1, prev_q, cur_q, self._table, self._cull, self._planes,
-                                   self._spheres, self._movers, rot, rays)
+                                   self._spheres, self._boxes, self._movers, rot, rays)
         if mask <= 0:
             if mask < 0:
                 runner.pose_floats_at(t_s)  # raises: t_s outside the last physics step
@@ -143,7 +147,7 @@ class LaserGroupHook:
             for h in self.hooks:
                 h.n_measurements += k
         return {"lasers": self._table, "cull": self._cull, "planes": self._planes, "spheres": self._spheres,
-                "movers": self._movers, "skipped": skipped}
+                "boxes": self._boxes, "movers": self._movers, "skipped": skipped}
 
     def __call__(self, t_s: float, runner) -> None:
         for d in self.tick(t_s, runner):

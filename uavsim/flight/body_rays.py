@@ -12,9 +12,11 @@ decides whether to cast at all:
    ``uavsim.flight.runner.Runner.pose_floats_at``);
 2. each laser's origin p = x + R o and unit boresight d = R b;
 3. the exact cull: the segment
-   [p, p + r_max d] crosses a plane or enters a bounding sphere (static
-   spheres, and straight-line movers' spheres at time t). mj_ray culls by
-   the same geom bounding spheres, so a culled ray is a miss.
+   [p, p + r_max d] crosses a plane, enters a static box (tested as the box,
+   its half sizes inflated by ``CULL_EPS_M``) or a bounding sphere (other
+   static geoms, and straight-line movers' spheres at time t). mj_ray culls
+   by the same geom bounding spheres and tests boxes exactly, so a culled ray
+   is a miss.
 
 It returns a bit mask of the lasers to cast (bit k: laser k), or -1 when t
 lies outside [t0, t1] (the caller raises). ``radar_quiet`` is the same for a radar
@@ -38,13 +40,14 @@ CULL_EPS_M = 1e-6  # a ray within this of a bounding sphere or a plane is cast
 
 @numba.njit(cache=True)
 def laser_tick_geometry(t: float, t0: float, t1: float, qa: np.ndarray, qb: np.ndarray, lasers: np.ndarray,
-                        cull: bool, planes: np.ndarray, spheres: np.ndarray, movers: np.ndarray,
+                        cull: bool, planes: np.ndarray, spheres: np.ndarray, boxes: np.ndarray, movers: np.ndarray,
                         rot: np.ndarray, rays: np.ndarray) -> int:
     """Pose at t, laser rays and their cull (module docstring).
 
     qa, qb: free-joint qpos (x, y, z, qw, qx, qy, qz) at t0 and t1; lasers (n, 8):
     body-frame offset o (3), body-frame boresight b (3, unit), r_min, r_max [m];
     planes (k, 6): point, unit normal; spheres (k, 4): centre, radius (+eps);
+    boxes (k, 15): static boxes, centre, rotation (row-major, world <- box), half sizes (+eps);
     movers (k, 7): centre at t = 0, velocity, radius (+eps). Writes the body
     rotation (row-major, 9) into ``rot`` and each laser's (p, d) into ``rays``
     (n, 6).
@@ -84,21 +87,45 @@ def laser_tick_geometry(t: float, t0: float, t1: float, qa: np.ndarray, qb: np.n
         px, py, pz = x + R0 * ox + R1 * oy + R2 * oz, y + R3 * ox + R4 * oy + R5 * oz, z + R6 * ox + R7 * oy + R8 * oz
         dx, dy, dz = R0 * bx + R1 * by + R2 * bz, R3 * bx + R4 * by + R5 * bz, R6 * bx + R7 * by + R8 * bz
         rays[n, 0], rays[n, 1], rays[n, 2], rays[n, 3], rays[n, 4], rays[n, 5] = px, py, pz, dx, dy, dz
-        if not cull or segment_may_hit(px, py, pz, dx, dy, dz, rmax, t, planes, spheres, movers):
+        if not cull or segment_may_hit(px, py, pz, dx, dy, dz, rmax, t, planes, spheres, boxes, movers):
             mask |= 1 << n
     return mask
 
 
 @numba.njit(cache=True)
 def segment_may_hit(px: float, py: float, pz: float, dx: float, dy: float, dz: float, rmax: float, t: float,
-                    planes: np.ndarray, spheres: np.ndarray, movers: np.ndarray) -> bool:
-    """Whether [p, p + rmax d] (d unit) crosses a plane, enters a static sphere or a mover's sphere at t."""
+                    planes: np.ndarray, spheres: np.ndarray, boxes: np.ndarray, movers: np.ndarray) -> bool:
+    """Whether [p, p + rmax d] (d unit) crosses a plane, enters a static sphere, a static box (its half sizes
+    inflated by the caller) or a mover's sphere at t. A box is tested exactly (slabs in its own axes, the
+    segment's parameter range widened by ``CULL_EPS_M``), not by its bounding sphere: a tall mast's sphere
+    is tens of metres wide, and mj_ray's exact box test misses what the inflated box misses."""
     eps = CULL_EPS_M
     for m in range(planes.shape[0]):
         cx, cy, cz, nx, ny, nz = planes[m, 0], planes[m, 1], planes[m, 2], planes[m, 3], planes[m, 4], planes[m, 5]
         h0 = (px - cx) * nx + (py - cy) * ny + (pz - cz) * nz
         h1 = h0 + rmax * (dx * nx + dy * ny + dz * nz)
         if min(h0, h1) <= eps and max(h0, h1) >= -eps:
+            return True
+    for m in range(boxes.shape[0]):
+        rx, ry, rz = px - boxes[m, 0], py - boxes[m, 1], pz - boxes[m, 2]
+        lo, hi = -eps, rmax + eps
+        for a in range(3):   # axis a of the box: column a of its rotation
+            ca, cb, cc = boxes[m, 3 + a], boxes[m, 6 + a], boxes[m, 9 + a]
+            o = ca * rx + cb * ry + cc * rz
+            v = ca * dx + cb * dy + cc * dz
+            h = boxes[m, 12 + a]
+            if v == 0.0:
+                if o > h or o < -h:
+                    lo, hi = 1.0, 0.0
+                    break
+                continue
+            s1, s2 = (-h - o) / v, (h - o) / v
+            if s1 > s2:
+                s1, s2 = s2, s1
+            lo, hi = max(lo, s1), min(hi, s2)
+            if lo > hi:
+                break
+        if lo <= hi:
             return True
     for m in range(spheres.shape[0] + movers.shape[0]):
         if m < spheres.shape[0]:
@@ -128,9 +155,8 @@ def radar_quiet(t: float, t0: float, t1: float, qa: np.ndarray, qb: np.ndarray, 
     par: min range, max range, cone half-angle (< 0: none) [m, m, rad]; obs (n, >= 7): per obstacle
     A (0:3), V (3:6) of its centre A + V t and its bounding radius (6). Returns 1 (quiet), 0 (a
     candidate: the tick runs in Python) or -1 (t outside [t0, t1]: Python raises)."""
-    empty = np.zeros((0, 6))
-    if laser_tick_geometry(t, t0, t1, qa, qb, mount, False, empty, np.zeros((0, 4)), np.zeros((0, 7)), rot,
-                           rays) < 0:
+    if laser_tick_geometry(t, t0, t1, qa, qb, mount, False, np.zeros((0, 6)), np.zeros((0, 4)), np.zeros((0, 15)),
+                           np.zeros((0, 7)), rot, rays) < 0:
         return -1
     px, py, pz, bx, by, bz = rays[0, 0], rays[0, 1], rays[0, 2], rays[0, 3], rays[0, 4], rays[0, 5]
     rmin, rmax, cone = par[0], par[1], par[2]
@@ -159,9 +185,14 @@ def _probe():
     lasers = np.array([[0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.1, 50.0], [0.5, 0.1, 0.0, 0.0, 0.6, -0.8, 0.1, 50.0]])
     planes = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 1.0]])
     spheres = np.array([[30.0, 2.0, 100.0, 3.0]])
+    c, s = np.cos(0.3), np.sin(0.3)
+    boxes = np.array([[20.0, 6.0, 95.0, c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0, 1.0, 2.0, 8.0]])
     movers = np.array([[40.0, -5.0, 99.0, 0.0, 2.0, 0.0, 1.5]])
     rot, rays = np.zeros(9), np.zeros((2, 6))
-    mask = k.laser_tick_geometry(0.01, 0.0, 0.02, qa, qb, lasers, True, planes, spheres, movers, rot, rays)
+    mask = k.laser_tick_geometry(0.01, 0.0, 0.02, qa, qb, lasers, True, planes, spheres, np.zeros((0, 15)), movers, rot,
+                                 rays)
+    mask = mask * 4 + k.laser_tick_geometry(0.01, 0.0, 0.02, qa, qb, lasers, True, planes[:0], spheres[:0], boxes,
+                                            movers[:0], rot, rays)
     mount = np.array([[0.4, 0.0, -0.1, 0.999, 0.0, 0.0447, 0.0, 120.0]])
     obs = np.array([[30.0, 2.0, 100.0, 0.0, 0.0, 0.0, 3.0], [-50.0, 0.0, 100.0, 1.0, 0.0, 0.0, 2.0]])
     par = np.array([0.3, 120.0, 0.9])

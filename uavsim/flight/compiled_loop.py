@@ -109,17 +109,20 @@ def _quiet_hook(runner, b: _Buffers):
             continue
         if b.quiet_hook is not h:
             b.quiet_hook, b.quiet = h, {k: np.ascontiguousarray(q[k], dtype=np.float64)
-                                        for k in ("lasers", "planes", "spheres", "movers")}
+                                        for k in ("lasers", "planes", "spheres", "boxes", "movers")}
             arrs = b.quiet
             b.quiet["rot"], b.quiet["rays"] = np.zeros(9), np.zeros((len(arrs["lasers"]), 6))
             if arrs["lasers"].shape[1:] != (8,) or arrs["planes"].shape[1:] != (6,) or \
-                    arrs["spheres"].shape[1:] != (4,) or arrs["movers"].shape[1:] != (7,):
+                    arrs["spheres"].shape[1:] != (4,) or arrs["boxes"].shape[1:] != (15,) or \
+                    arrs["movers"].shape[1:] != (7,):
                 raise ValueError(f"hook {h.name!r}: quiet_test arrays of the wrong shape")
             for slot, k in ((Slot.L_TABLE, "lasers"), (Slot.L_PLANES, "planes"), (Slot.L_SPHERES, "spheres"),
-                            (Slot.L_MOVERS, "movers"), (Slot.L_ROT, "rot"), (Slot.L_RAYS, "rays")):
+                            (Slot.L_BOXES, "boxes"), (Slot.L_MOVERS, "movers"), (Slot.L_ROT, "rot"),
+                            (Slot.L_RAYS, "rays")):
                 st[slot] = arrs[k].ctypes.data
             st[Slot.N_LASERS], st[Slot.N_LPLANES] = len(arrs["lasers"]), len(arrs["planes"])
             st[Slot.N_LSPHERES], st[Slot.N_LMOVERS] = len(arrs["spheres"]), len(arrs["movers"])
+            st[Slot.N_LBOXES] = len(arrs["boxes"])
             st[Slot.L_CULL] = 1 if q["cull"] else 0
             b.f[FSlot.L_PHASE], b.f[FSlot.L_RATE] = h.phase_s, h.rate_hz
         st[Slot.L_ON] = 1

@@ -62,7 +62,8 @@ class Slot:
     # a radar hook with a quiet test (uavsim.flight.body_rays.radar_quiet): on, tick index, ticks counted here,
     # obstacles, the address of its obstacle table (n, 11) and of its float block (mount 8, par 3, rot 9, rays 6)
     R_ON, R_K, R_SKIPPED, N_ROBS, R_OBS, R_BUF = range(57, 63)
-    SIZE = 64
+    L_BOXES, N_LBOXES = range(63, 65)   # the laser hook's static boxes (body_rays.segment_may_hit)
+    SIZE = 68
 
 
 class FSlot:
@@ -145,6 +146,8 @@ _S_R_SKIPPED = Slot.R_SKIPPED
 _S_N_ROBS = Slot.N_ROBS
 _S_R_OBS = Slot.R_OBS
 _S_R_BUF = Slot.R_BUF
+_S_L_BOXES = Slot.L_BOXES
+_S_N_LBOXES = Slot.N_LBOXES
 _F_R_T = FSlot.R_T
 _F_R_PHASE = FSlot.R_PHASE
 _F_R_RATE = FSlot.R_RATE
@@ -271,10 +274,11 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
         planes = numba.carray(_f64p(st[_S_L_PLANES]), (st[_S_N_LPLANES], 6))
         spheres = numba.carray(_f64p(st[_S_L_SPHERES]), (st[_S_N_LSPHERES], 4))
         movers = numba.carray(_f64p(st[_S_L_MOVERS]), (st[_S_N_LMOVERS], 7))
+        boxes = numba.carray(_f64p(st[_S_L_BOXES]), (st[_S_N_LBOXES], 15))
         rot, rays = _arr(st, _S_L_ROT, 9), numba.carray(_f64p(st[_S_L_RAYS]), (nl, 6))
         while f[_F_L_T] <= t_lim:
             if laser_tick_geometry(f[_F_L_T], t0, t1, prev, qpos, table, st[_S_L_CULL] != 0, planes, spheres,
-                                   movers, rot, rays) != 0:
+                                   boxes, movers, rot, rays) != 0:
                 need = True   # a ray to cast (or a tick outside the step): the hook's own tick in Python
                 break
             k = st[_S_L_K] + 1

@@ -14,13 +14,22 @@ from uavsim.encounter.scenario import load_scenario
 SCEN = Path(__file__).resolve().parents[3] / "uavsim" / "scenarios"
 
 
-def _ray_may_hit(px, py, pz, dx, dy, dz, rmax, planes, spheres):
-    """Reference: whether the segment [p, p + rmax d] (d unit) crosses a plane or enters a sphere (c, r)."""
+def _ray_may_hit(px, py, pz, dx, dy, dz, rmax, planes, spheres, boxes=()):
+    """Reference: whether the segment [p, p + rmax d] (d unit) crosses a plane, enters a box (c, R row-major,
+    half sizes: the segment's points within half size + 1e-6 of the centre on every box axis, sampled
+    exactly at the slab boundaries) or a sphere (c, r)."""
     eps = 1e-6
     for cx, cy, cz, nx, ny, nz in planes:
         h0 = (px - cx) * nx + (py - cy) * ny + (pz - cz) * nz
         h1 = h0 + rmax * (dx * nx + dy * ny + dz * nz)
         if min(h0, h1) <= eps and max(h0, h1) >= -eps:
+            return True
+    for b in boxes:
+        c, R, h = np.array(b[:3]), np.array(b[3:12]).reshape(3, 3), np.array(b[12:15])
+        o, v = R.T @ (np.array([px, py, pz]) - c), R.T @ np.array([dx, dy, dz])
+        # the candidate parameters: the ends and every slab crossing; inside if one of them is in all slabs
+        cand = [0.0, rmax] + [(sgn * hh - oo) / vv for oo, vv, hh in zip(o, v, h) if vv != 0.0 for sgn in (-1, 1)]
+        if any(-eps <= s <= rmax + eps and np.all(np.abs(o + s * v) <= h + 1e-9) for s in cand):
             return True
     for cx, cy, cz, r in spheres:
         rx, ry, rz = cx - px, cy - py, cz - pz
@@ -39,8 +48,8 @@ def test_laser_cull_never_drops_a_ray_that_hits_within_range():
 
     s = load_scenario(SCEN / "standard.toml")
     world, runner, _, _ = build(s, record=False)
-    cull, planes, static, movers = cull_geometry(world)
-    assert cull and planes and static and movers
+    cull, planes, static, movers, boxes = cull_geometry(world)
+    assert cull and planes and boxes and movers   # the tower is a box, tested as one
     rc, rng = world.raycaster, np.random.default_rng(5)
     rmax, culled, hits = 100.0, 0, 0
     for _ in range(3000):
@@ -55,10 +64,26 @@ def test_laser_cull_never_drops_a_ray_that_hits_within_range():
         dist, _ = rc.ray(o, d, t, unit=True)
         if dist <= rmax:
             hits += 1
-        if not _ray_may_hit(*o, *d, rmax, planes, spheres):
+        if not _ray_may_hit(*o, *d, rmax, planes, spheres, boxes):
             culled += 1
             assert not dist <= rmax, (o, d, t, dist)
     assert culled > 300 and hits > 300  # both cases well exercised
+    # rays through the tower's bounding sphere (60 m across the middle) that pass close by the 6 x 6 m box
+    # or graze it: the box test culls most of them, and every culled one misses within range
+    (bx, by, bz), R, h = boxes[0][:3], np.array(boxes[0][3:12]).reshape(3, 3), np.array(boxes[0][12:15])
+    in_sphere = 0
+    for _ in range(3000):
+        t = float(rng.uniform(0.0, 60.0))
+        target = np.array([bx, by, bz]) + R @ (h * rng.uniform(-1.0, 1.0, 3) + rng.normal(size=3) * 2.0)
+        o = target + np.array([*rng.normal(size=2) * 40.0, rng.normal() * 5.0])
+        d = (target - o) / np.linalg.norm(target - o)
+        o = o - d * rng.uniform(0.0, 20.0)
+        dist, _ = rc.ray(o, d, t, unit=True)
+        spheres = static + [(ax + vx * t, ay + vy * t, az + vz * t, r) for ax, ay, az, vx, vy, vz, r in movers]
+        if not _ray_may_hit(*o, *d, rmax, planes, spheres, boxes):
+            in_sphere += 1
+            assert not dist <= rmax, (o, d, t, dist)
+    assert in_sphere > 300
 
 
 def test_compiled_laser_cull_matches_the_python_reference():
@@ -70,8 +95,9 @@ def test_compiled_laser_cull_matches_the_python_reference():
 
     s = load_scenario(SCEN / "standard.toml")
     world, _, _, _ = build(s, record=False)
-    _, planes, static, movers = cull_geometry(world)
-    pa, sa, ma = (np.array(x, dtype=float) for x in (planes, static, movers))
+    _, planes, static, movers, boxes = cull_geometry(world)
+    pa, ma, ba = (np.array(x, dtype=float) for x in (planes, movers, boxes))
+    sa = np.array(static, dtype=float).reshape(-1, 4)
     rng = np.random.default_rng(11)
     agree = hits = 0
     for _ in range(3000):
@@ -82,8 +108,8 @@ def test_compiled_laser_cull_matches_the_python_reference():
         d = (target - o) / np.linalg.norm(target - o)
         rmax = float(rng.uniform(5.0, 120.0))
         spheres = static + [(ax + vx * t, ay + vy * t, az + vz * t, r) for ax, ay, az, vx, vy, vz, r in movers]
-        ref = _ray_may_hit(*o, *d, rmax, planes, spheres)
-        assert segment_may_hit(*o, *d, rmax, t, pa, sa, ma) == ref
+        ref = _ray_may_hit(*o, *d, rmax, planes, spheres, boxes)
+        assert segment_may_hit(*o, *d, rmax, t, pa, sa, ba, ma) == ref
         hits += ref
         agree += 1
     assert 300 < hits < 2700  # both verdicts exercised
@@ -106,7 +132,7 @@ def test_compiled_laser_pose_matches_runner_pose_floats_at():
         t = float(rng.uniform(t0, t1))
         rot, rays = np.empty(9), np.empty((3, 6))
         mask = laser_tick_geometry(t, t0, t1, *runner.step_endpoints()[2:], table, False,
-                                   e, np.zeros((0, 4)), np.zeros((0, 7)), rot, rays)
+                                   e, np.zeros((0, 4)), np.zeros((0, 15)), np.zeros((0, 7)), rot, rays)
         assert mask == 0b111
         x, y, z, w, i, j, k = runner.pose_floats_at(t)
         from uavsim.flight.attitude import quat_to_rotmat
@@ -117,7 +143,7 @@ def test_compiled_laser_pose_matches_runner_pose_floats_at():
             np.testing.assert_allclose(rays[n, :3], np.array([x, y, z]) + R @ table[n, :3], atol=1e-12)
             np.testing.assert_allclose(rays[n, 3:], R @ table[n, 3:6], atol=1e-14)
         assert laser_tick_geometry(t1 + 1.0, t0, t1, *runner.step_endpoints()[2:], table, False,
-                                   e, np.zeros((0, 4)), np.zeros((0, 7)), rot, rays) == -1
+                                   e, np.zeros((0, 4)), np.zeros((0, 15)), np.zeros((0, 7)), rot, rays) == -1
 
 
 
