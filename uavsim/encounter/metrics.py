@@ -68,6 +68,12 @@ def _project_distance(q: np.ndarray, axes: np.ndarray, m: float) -> np.ndarray:
     lo = np.full(q.shape[0], -40.0)
     hi = np.full(q.shape[0], 40.0)
     buf = np.empty_like(u_q)
+    if m == 2.0 and 2.0 in _mk.SQUARE_EXPONENTS:   # the loop below, compiled but for numpy's exp
+        mid, out = np.zeros(q.shape[0]), np.empty(q.shape[0])   # 0.5 * (-40 + 40)
+        for _ in range(56):
+            _mk.outer_step(np.exp(mid), q, u_q, axes, lo, hi, mid, buf)
+        _mk.final_distance(np.exp(mid), q, u_q, axes, buf, out)
+        return out
 
     def x_of(lam: np.ndarray) -> np.ndarray:
         if m in _mk.SQUARE_EXPONENTS:   # the same halvings, compiled (uavsim.encounter.metrics_kernels)

@@ -9,11 +9,15 @@ fastmath), so the result is the reference's bit for bit. Only for m = 2 (ellipso
 m = 3, where numpy's ``mid ** (m - 1)`` is ``mid`` or ``mid * mid`` exactly (numpy's fast
 scalar powers); other exponents keep the numpy loop, whose ``power`` is numpy's own SIMD
 code (not libm's). The outer bisection on log lam (numpy's SIMD ``exp``) and the sums stay in
-numpy in the caller.
+numpy in the caller; for m = 2 the rest of each outer step (Gamma, the bracket, the next
+midpoint) and the final distance are compiled too (``outer_step``, ``final_distance``), with
+numpy's own order of operations for its square, its sum of three and its norm, so that only
+``numpy.exp`` is called per step.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 
 import numba
@@ -21,7 +25,7 @@ import numpy as np
 
 from uavsim import fastpath
 
-__all__ = ["inner_bisection", "SQUARE_EXPONENTS"]
+__all__ = ["inner_bisection", "outer_step", "final_distance", "SQUARE_EXPONENTS"]
 
 SQUARE_EXPONENTS = (2.0, 3.0)   # m for which mid ** (m - 1) is mid (m = 2) or mid * mid (m = 3) exactly
 
@@ -60,6 +64,32 @@ def inner_bisection(lam, q, u_q, axes, m, out):  # pragma: no cover - compiled
         out[i, 0], out[i, 1], out[i, 2] = 0.5 * (lo0 + hi0), 0.5 * (lo1 + hi1), 0.5 * (lo2 + hi2)
 
 
+@numba.njit(cache=True)
+def outer_step(lam, q, u_q, axes, lo, hi, mid, u):  # pragma: no cover - compiled
+    """One step of the outer bisection on log lam for m = 2, after the caller's lam = numpy.exp(mid): u =
+    the inner roots at lam (``inner_bisection``), Gamma = (u0 u0 + u1 u1) + u2 u2 (numpy's ``sum(u ** 2,
+    axis=1)``: its square and its left-to-right sum of three), lo = mid where Gamma > 1 (lam too small),
+    else hi = mid; then the next mid = 0.5 (lo + hi)."""
+    inner_bisection(lam, q, u_q, axes, 2.0, u)
+    for i in range(q.shape[0]):
+        g = (u[i, 0] * u[i, 0] + u[i, 1] * u[i, 1]) + u[i, 2] * u[i, 2]
+        if g > 1.0:
+            lo[i] = mid[i]
+        else:
+            hi[i] = mid[i]
+        mid[i] = 0.5 * (lo[i] + hi[i])
+
+
+@numba.njit(cache=True)
+def final_distance(lam, q, u_q, axes, u, out):  # pragma: no cover - compiled
+    """m = 2: the inner roots at the last lam and |u a - q| (numpy's ``linalg.norm(u * axes - q, axis=1)``:
+    the square root of the left-to-right sum of the three squares)."""
+    inner_bisection(lam, q, u_q, axes, 2.0, u)
+    for i in range(q.shape[0]):
+        x0, x1, x2 = u[i, 0] * axes[0] - q[i, 0], u[i, 1] * axes[1] - q[i, 1], u[i, 2] * axes[2] - q[i, 2]
+        out[i] = math.sqrt((x0 * x0 + x1 * x1) + x2 * x2)
+
+
 def _probe():
     k = sys.modules[__name__]
     q = np.array([[3.5, 0.2, 0.1], [0.0, 2.0, 1.5], [1e-3, 1e3, 0.0]])
@@ -68,7 +98,11 @@ def _probe():
     lam = np.array([0.5, 1e-7, 3e4])
     k.inner_bisection(lam, q, q / axes, axes, 2.0, out2)
     k.inner_bisection(lam, q, q / axes, axes, 3.0, out3)
-    return out2, out3
+    lo, hi, mid, u, d = np.full(3, -40.0), np.full(3, 40.0), np.zeros(3), np.zeros((3, 3)), np.zeros(3)
+    for _ in range(4):
+        k.outer_step(np.exp(mid), q, q / axes, axes, lo, hi, mid, u)
+    k.final_distance(np.exp(mid), q, q / axes, axes, u, d)
+    return out2, out3, lo, hi, mid, d
 
 
 FAST = fastpath.kernel_family("metrics", "the inner bisection of the surface distance to an ellipsoid",
