@@ -134,6 +134,17 @@ def test_ground_collision_and_divergence_are_the_references():
     *_, err, _ = _both(nan)
     assert "mjWARN_BADQVEL" in err or "must be finite" in err
 
+    def warned(c):   # a warning counted outside the step (a hook's MuJoCo call): the next 10th check raises
+        r = Runner(FlightScenario(duration_s=3.0), compiled_loop=c)
+        r.add_hook("warn", 3.0, lambda t, run: run.data.warning.number.__setitem__(2, 1) if t > 1.2 else None)
+        return r
+    log, _, n, err, _ = _both(warned)
+    assert "MuJoCo warnings" in err and 1.3 < n * 0.005 < 2.0   # at the 10th check after t = 1.33 s, not at once
+
+    def clean(c):   # no warning: the 10th checks pass (in the kernel) to the end
+        return Runner(FlightScenario(duration_s=3.0), compiled_loop=c)
+    assert _both(clean)[3] is None
+
 
 def _mast_world(compiled: bool) -> Runner:
     from dm_control import mjcf

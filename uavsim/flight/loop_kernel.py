@@ -18,7 +18,8 @@ floating-point order). It returns to Python, with a status, when Python must act
                 to the airframe, reach no bounding volume; a radar whose cull leaves no candidate) are
                 counted here instead
 ``CONTROL``     at a control tick Python must run: contacts possible (the contact scan), the 10th check
-                (MuJoCo's warnings), a scheduled command, or a numeric check failed (Python raises)
+                with MuJoCo's warning counts nonzero (Python raises), a scheduled command, or a numeric
+                check failed (Python raises)
 =============  ========================================================================================
 
 Everything is passed as one int64 vector ``st`` (``Slot``): counters, flags and the addresses of the
@@ -217,7 +218,9 @@ def _control_and_log(st, f, n, qpos, qvel) -> int:
     if not (is_ctrl or is_log):
         return 0
     t = n * f[_F_DT]
-    if is_ctrl and (st[_S_CONTACTS_ON] != 0 or (st[_S_NCHECKS] + 1) % 10 == 0
+    # the 10th check reads MuJoCo's warning counts (Runner.check_mujoco_warnings): with every count 0 (their
+    # sum WARN_SUM, watched after each mj_step) it passes, so only a nonzero sum needs Python
+    if is_ctrl and (st[_S_CONTACTS_ON] != 0 or ((st[_S_NCHECKS] + 1) % 10 == 0 and st[_S_WARN_SUM] != 0)
                     or f[_F_NEXT_SCHED_T] <= t + 1e-9):
         return CONTROL
     s = state(qpos, qvel, f[_F_WIND_E], f[_F_WIND_N], f[_F_WIND_U])
