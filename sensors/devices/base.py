@@ -24,6 +24,7 @@ from sensors.devices.noise import angle_sigma_rad, range_sigma_m
 from sensors.frames import SensorPose
 from uavsim.checks import finite_number
 from uavsim.flight.attitude import quat_to_rotmat
+from uavsim.flight.body_rays import sensor_pose
 
 __all__ = [
     "SensorConfig", "RangeSensorConfig", "Sensor", "WorldView", "SensorHook", "attach_to_runner", "runner_pose",
@@ -241,6 +242,10 @@ class SensorHook:
         self.name = sensor.sensor_id
         self.rate_hz = sensor.config.rate_hz
         self.hooks = [self]   # as a group of one (sensors.devices.hooks.DetectionHook)
+        # the compiled pose's constants and scratch: mount (offset; sensor_pose reads only that), R_body_sensor,
+        # body rotation, ray
+        self._pose_k = (np.array([(*self._off, 1.0, 0.0, 0.0, 0.0, 1.0)]), np.array(self._rbs), np.zeros(9),
+                        np.zeros((1, 6)))
 
     def sensor_pose(self, p_body, R_world_body, v_body=None, omega_world=None) -> SensorPose:
         R = np.asarray(R_world_body, dtype=float)
@@ -294,6 +299,22 @@ class SensorHook:
         (``pose_floats_at``, composed with the mount in plain floats). Range-rate devices get the
         sensor velocity v + omega x lever from the runner's state at the end of the step (exact to
         O(dt * acceleration)); the others zero."""
+        se = getattr(runner, "step_endpoints", None)
+        if se is not None and not self.needs_velocity:   # the same arithmetic, compiled (uavsim.flight.body_rays)
+            t0, t1, qa, qb = se()
+            out = np.empty(12)
+            k = self._pose_k
+            if sensor_pose(t_s, t0, t1, qa, qb, k[0], k[1], k[2], k[3], out) == 0:
+                pose = object.__new__(SensorPose)
+                object.__setattr__(pose, "position_m", out[:3])
+                object.__setattr__(pose, "rotation", out[3:].reshape(3, 3))
+                object.__setattr__(pose, "velocity_mps", _ZERO3)
+                return pose
+        return self._pose_from_floats_at(t_s, runner)   # (outside the step: pose_floats_at raises)
+
+    def _pose_from_floats_at(self, t_s: float, runner) -> SensorPose:
+        """``pose_from_runner`` through ``runner.pose_floats_at`` in plain floats (the reference of its
+        compiled path; the only path for range-rate devices and for runners without ``step_endpoints``)."""
         pf = getattr(runner, "pose_floats_at", None)
         if pf is None:   # a runner-like object with pose_at only
             p, R, v, w = runner_pose(runner, t_s, self.needs_velocity)

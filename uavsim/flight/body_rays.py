@@ -144,6 +144,24 @@ def segment_may_hit(px: float, py: float, pz: float, dx: float, dy: float, dz: f
 
 
 @numba.njit(cache=True)
+def sensor_pose(t: float, t0: float, t1: float, qa: np.ndarray, qb: np.ndarray, mount: np.ndarray, rbs: np.ndarray,
+                rot: np.ndarray, rays: np.ndarray, out: np.ndarray) -> int:
+    """A sensor's position (out[0:3]) and rotation (out[3:12], row-major, world <- sensor) at t inside the
+    step: the body pose by ``laser_tick_geometry`` (mount (1, 8): the sensor offset in body axes first), the
+    rotation R_body R_body_sensor (rbs, row-major) summed as ``SensorHook.pose_from_floats`` sums it.
+    Returns 0, or -1 when t lies outside [t0, t1] (out untouched)."""
+    if laser_tick_geometry(t, t0, t1, qa, qb, mount, False, np.zeros((0, 6)), np.zeros((0, 4)), np.zeros((0, 15)),
+                           np.zeros((0, 7)), rot, rays) < 0:
+        return -1
+    out[0], out[1], out[2] = rays[0, 0], rays[0, 1], rays[0, 2]
+    for i in range(3):
+        a, b, c = rot[3 * i], rot[3 * i + 1], rot[3 * i + 2]
+        for j in range(3):
+            out[3 + 3 * i + j] = a * rbs[j] + b * rbs[3 + j] + c * rbs[6 + j]
+    return 0
+
+
+@numba.njit(cache=True)
 def radar_quiet(t: float, t0: float, t1: float, qa: np.ndarray, qb: np.ndarray, mount: np.ndarray,
                 par: np.ndarray, obs: np.ndarray, rot: np.ndarray, rays: np.ndarray) -> int:
     """Whether a radar tick at t sees nothing by its cull alone (``sensors.devices.radar_kernels.cull``
@@ -198,8 +216,12 @@ def _probe():
     par = np.array([0.3, 120.0, 0.9])
     rrot, rrays = np.zeros(9), np.zeros((1, 6))
     quiet = [k.radar_quiet(0.01, 0.0, 0.02, qa, qb, mount, par, obs[i:], rrot, rrays) for i in range(2)]
-    return mask, rot, rays, np.array(quiet), rrot, rrays
+    pose = np.zeros(12)
+    k.sensor_pose(0.013, 0.0, 0.02, qa, qb, mount, np.array([0.0, 0.2, 0.98, -1.0, 0.0, 0.0, 0.0, -0.98, 0.2]),
+                  rrot, rrays, pose)
+    return mask, rot, rays, np.array(quiet), rrot, rrays, pose
 
 
 FAST = fastpath.kernel_family("laser", "the laser tick's pose interpolation, rays and cull (and the radar's quiet test)",
-                              [__name__], _probe, users=["sensors.devices.laser_kernel", "sensors.devices.laser_group"])
+                              [__name__], _probe, users=["sensors.devices.laser_kernel", "sensors.devices.laser_group",
+                                                       "sensors.devices.base"])

@@ -107,3 +107,38 @@ def test_no_quiet_test_for_a_hook_with_waiting_detections_or_another_sensor():
     finally:
         radar_module._FAST.state = state
     assert q["radar"]() is not None
+
+
+def test_compiled_sensor_pose_is_the_plain_float_pose_bit_for_bit():
+    """``SensorHook.pose_from_runner`` through ``body_rays.sensor_pose`` (runners with ``step_endpoints``)
+    equals its plain-float path (``pose_floats_at`` composed with the mount) to the last bit, for mounts
+    turned every way and orientations that take either interpolation branch (slerp or the linear one);
+    outside the step both raise."""
+    import pytest
+
+    from sensors.devices.mount import Mount
+
+    rng = np.random.default_rng(8)
+    world = make_world([], airframe="real", position=(0.0, 0.0, ALT_M))
+    hooks = [SensorHook(make_sensor(preset("usharp_patch", mount=Mount(site="radar_nose", azimuth_deg=az,
+                                                                        elevation_deg=el)),
+                                    np.random.default_rng(1)), world)
+             for az, el in ((0.0, 0.0), (69.2, -10.0), (-150.0, 35.0))]
+    for trial in range(600):
+        t1 = float(rng.uniform(0.005, 50.0))
+        t0 = t1 - 0.005
+        qa = np.concatenate([rng.uniform(-500, 500, 3), _quat(rng)])
+        qb = qa.copy()
+        qb[:3] += rng.normal(size=3)
+        qb[3:] = _quat(rng) if trial % 3 == 0 else qa[3:] + rng.normal(size=4) * 0.01   # far apart: slerp
+        qb[3:] /= np.linalg.norm(qb[3:])
+        runner = _runner_at(qa, qb, t0, t1)
+        runner.step_endpoints = lambda ends=(t0, t1, qa, qb): ends
+        t = float(rng.uniform(t0, t1)) if trial % 7 else (t0, t1)[trial % 2]
+        for h in hooks:
+            a, b = h.pose_from_runner(t, runner), h._pose_from_floats_at(t, runner)
+            assert a.position_m.tobytes() == b.position_m.tobytes()
+            assert a.rotation.tobytes() == b.rotation.tobytes()
+            assert a.velocity_mps.tobytes() == b.velocity_mps.tobytes()
+    with pytest.raises(ValueError, match="must lie within the last physics step"):
+        hooks[0].pose_from_runner(t1 + 0.01, runner)
