@@ -108,7 +108,7 @@ class Radar(RadarReference):
         self._pool, self._pool_i = np.zeros(0), 0   # standard normals drawn ahead (``_normals``)
         # steps 1-2 in one compiled call with MuJoCo's C functions (False: through the Python bindings)
         self.compiled_calls = mjc.available()
-        self._cbufs = self._fused = None
+        self._cbufs = self._fused = self._pack = None
         self._sig = np.array([config.sigma_range_m, config.sigma_angle_rad, config.sigma_angle_rad])
         self._cov = np.diag(self._sig ** 2)
         if config.fov_h_deg < 180.0 and config.fov_v_deg < 180.0:
@@ -121,7 +121,7 @@ class Radar(RadarReference):
         """Copies and pickles drop the per-world caches (they hold views of, and the addresses of,
         this world's MjData; a copy rebuilds them for its own world)."""
         state = self.__dict__.copy()
-        state["_wcache"] = state["_bufs"] = state["_cbufs"] = state["_fused"] = None
+        state["_wcache"] = state["_bufs"] = state["_cbufs"] = state["_fused"] = state["_pack"] = None
         return state
 
     @property
@@ -199,7 +199,7 @@ class Radar(RadarReference):
         b = self._bufs = (world, linear, O, I, F, [F[k, 1:7] for k in range(m)], F[:, 0], par,
                           world.data.geom_xpos[rc.probe_geom], np.zeros(3), np.zeros(3 * m), V, no_movers,
                           np.zeros((9, m)), np.zeros((m, 4)))
-        self._cbufs = self._fused = None
+        self._cbufs = self._fused = self._pack = None
         if mjc.available():   # the buffers of update (sensors.devices.mjc)
             ia = np.array(mjc.addresses() + (world.model._address, world.data._address, rc.probe_geom,
                                              rc.bodyexclude), dtype=np.int64)
@@ -211,7 +211,32 @@ class Radar(RadarReference):
                 self._fused = (world, rc, ia, O, I, F, par, b[8], b[9], parts is not None) + (
                     parts if parts is not None else no_movers) + self._cbufs[1:] + (np.zeros((m, 3)),
                                                                                     np.zeros(m, np.int64), b[10])
+                self._pack = self._packed(self._fused)
         return b
+
+    def _packed(self, fz) -> tuple | None:
+        """update_packed's int64 vector for the arrays of ``fz`` (``_fused``) and its own pose, pool and
+        time buffers; None if an array is not C-contiguous with the dtype update expects."""
+        _, rc, ia, O, I, F, par, probe, probe_saved, own, xp, xi, S, AVO, pc, vec, dist, gid, gg, vb, tb, z0 = fz
+        P = _k.PACK
+        a = np.zeros(P.SIZE, np.int64)
+        p, R, tv = np.zeros(3), np.zeros((3, 3)), np.zeros(1)
+        arrays = ((P.IA, ia, np.int64), (P.O, O, np.float64), (P.I, I, np.int64), (P.F, F, np.float64),
+                  (P.PAR, par, np.float64), (P.P, p, np.float64), (P.R, R, np.float64), (P.PROBE, probe, np.float64),
+                  (P.PROBE_SAVED, probe_saved, np.float64), (P.XP, xp, np.float64), (P.XI, xi, np.float64),
+                  (P.S, S, np.float64), (P.AVO, AVO, np.float64), (P.PC, pc, np.float64), (P.VEC, vec, np.float64),
+                  (P.DIST, dist, np.float64), (P.GID, gid, np.int32), (P.GG, gg, np.uint8),
+                  (P.SIG, self._sig, np.float64), (P.OUT, vb, np.float64), (P.TRUTH, tb, np.int64))
+        for slot, arr, dt in arrays:
+            if arr.dtype != dt or not arr.flags["C_CONTIGUOUS"]:
+                return None
+            a[slot] = arr.ctypes.data
+        a[P.N], a[P.M], a[P.OWN] = len(O), F.shape[0], 1 if own else 0
+        a[P.K_XP], a[P.K_XI], a[P.N_GG] = xp.shape[0], xi.shape[0], gg.shape[0]
+        if S.shape != (2, xp.shape[0], 3) or AVO.shape != (3, xp.shape[0], 3) or xp.shape[1:] != (3,) or \
+                xi.shape[1:] != (3,) or len(probe) != 3 or vec.shape[0] != 3 * F.shape[0]:
+            return None
+        return a, memoryview(a), p, R, tv, [None]   # ..., the pool whose address a holds
 
     def quiet_geometry(self, world) -> tuple[np.ndarray, np.ndarray] | None:
         """What a compiled caller needs to tell an update that sees nothing from its cull alone
@@ -284,8 +309,20 @@ class Radar(RadarReference):
             pool, i0 = self._pool, self._pool_i
         else:
             pool, i0 = z0, 0
-        n_c, n_los, n_fan = _k.update(ia, t, O, I, F, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO, pc, vec,
-                                      dist, gid, gg, pool, i0, self._sig, noise, vb, tb)
+        pk = self._pack
+        if pk is not None:   # one argument vector (update_packed): the pose copied into its buffers
+            a, av, pb, Rb, tv, held_pool = pk
+            pb[:] = p0
+            Rb[:] = R
+            tv[0] = t
+            if pool is not held_pool[0]:
+                held_pool[0] = pool
+                av[_k.PACK.Z], av[_k.PACK.N_Z] = pool.ctypes.data, len(pool)
+            av[_k.PACK.Z0], av[_k.PACK.NOISE] = i0, 1 if noise else 0
+            n_c, n_los, n_fan = _k.update_packed(a, tv)
+        else:
+            n_c, n_los, n_fan = _k.update(ia, t, O, I, F, par, p0, R, probe, probe_saved, own, xp, xi, S, AVO, pc,
+                                          vec, dist, gid, gg, pool, i0, self._sig, noise, vb, tb)
         if n_fan:   # the movers are still held (own): the fan, then the general tail
             rc._held = rc._held or own
             try:

@@ -24,11 +24,15 @@ from __future__ import annotations
 import math
 
 import numba
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
 from sensors.devices.mjc import geom_distance, multi_ray
 from uavsim.world.raycast_kernels import hold_kernel, restore_kernel
 
-__all__ = ["cull", "line_of_sight", "confirm", "compact", "fan_init", "fan_dirs", "fan_update", "fan_finish"]
+__all__ = ["cull", "line_of_sight", "confirm", "compact", "fan_init", "fan_dirs", "fan_update", "fan_finish",
+           "update", "update_packed", "PACK"]
 
 
 @numba.njit(cache=True)
@@ -293,3 +297,54 @@ def update(ia, t, O, I, F, par, p, R, probe, probe_saved, own, xp, xi, S, AVO, p
                   dist.ctypes.data, n_los, par[10])
     n_fan = confirm(n_c, n_los, O, I, F, dist, gid, own, xp, xi, S, z, z0, sig, noise, out, truth)
     return n_c, n_los, n_fan
+
+
+# ---------------------------------------------------------------- update with one argument
+# numba checks the type of every argument of a call (~0.2 us each): update's 26 cost ~5 us, more than a
+# quiet update's work. update_packed takes them as addresses and sizes in one int64 vector (PACK: the
+# slots) and t in a float64 vector; the arrays are the caller's own (C-contiguous), kept alive by it.
+
+
+class PACK:
+    """Slots of update_packed's int64 vector."""
+    IA, N, M, O, I, F, PAR, P, R, PROBE, PROBE_SAVED, OWN, K_XP, XP, K_XI, XI, S, AVO = range(18)
+    PC, VEC, DIST, GID, GG, N_GG, Z, N_Z, Z0, SIG, NOISE, OUT, TRUTH = range(18, 31)
+    SIZE = 32
+
+
+def _pointer(ty, llty):
+    @intrinsic
+    def cast(typingctx, addr):
+        sig = types.CPointer(ty)(addr)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], llty.as_pointer())
+
+        return sig, codegen
+
+    return cast
+
+
+_f64p = _pointer(types.float64, ir.DoubleType())
+_i64p = _pointer(types.int64, ir.IntType(64))
+_i32p = _pointer(types.int32, ir.IntType(32))
+_u8p = _pointer(types.uint8, ir.IntType(8))
+
+
+@numba.njit(cache=True)
+def update_packed(a, t):  # pragma: no cover - compiled
+    """``update`` with its arguments unpacked from a (int64, PACK) and t[0] (the same kernels, so the same
+    results)."""
+    n, m = a[1], a[2]
+    k, kb = a[12], a[14]
+    return update(numba.carray(_i64p(a[0]), (6,)), t[0], numba.carray(_f64p(a[3]), (n, 11)),
+                  numba.carray(_i64p(a[4]), (5, m)), numba.carray(_f64p(a[5]), (m, 17)),
+                  numba.carray(_f64p(a[6]), (11,)), numba.carray(_f64p(a[7]), (3,)),
+                  numba.carray(_f64p(a[8]), (3, 3)), numba.carray(_f64p(a[9]), (3,)),
+                  numba.carray(_f64p(a[10]), (3,)), a[11] != 0, numba.carray(_f64p(a[13]), (k, 3)),
+                  numba.carray(_f64p(a[15]), (kb, 3)), numba.carray(_f64p(a[16]), (2, k, 3)),
+                  numba.carray(_f64p(a[17]), (3, k, 3)), numba.carray(_f64p(a[18]), (3,)),
+                  numba.carray(_f64p(a[19]), (3 * m,)), numba.carray(_f64p(a[20]), (m,)),
+                  numba.carray(_i32p(a[21]), (m,)), numba.carray(_u8p(a[22]), (a[23],)),
+                  numba.carray(_f64p(a[24]), (a[25],)), a[26], numba.carray(_f64p(a[27]), (3,)), a[28] != 0,
+                  numba.carray(_f64p(a[29]), (m, 3)), numba.carray(_i64p(a[30]), (m,)))

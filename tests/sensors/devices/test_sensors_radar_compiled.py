@@ -143,3 +143,26 @@ def test_a_copied_radar_with_a_copied_world_rebuilds_its_caches():
     assert [d.truth_id for d in a] == [d.truth_id for d in b]
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x.value, y.value)
+
+
+def test_packed_update_call_is_the_26_argument_call_bit_for_bit():
+    """``Radar.measure`` calls ``update_packed`` (one address vector) where it can: the same detections, values
+    and draws to the last bit as the 26-argument ``update`` call, with straight-line movers held and released."""
+    if not mjc.available():
+        return
+    world = build_world(random_obstacles(30, np.random.default_rng(4)), initial_position_m=(0.0, 0.0, ALT_M))
+    radars = [make_sensor(preset("usharp_patch"), np.random.default_rng(9)) for _ in range(2)]
+    n_det = 0
+    for pose in _poses():
+        for t in np.linspace(0.0, 6.0, 13):
+            out = []
+            for k, radar in enumerate(radars):
+                radar.measure(t, pose, world)   # builds the buffers
+                if k == 1:
+                    radar._pack = None           # the 26-argument call
+                out.append(radar.measure(t, pose, world))
+            a, b = out
+            assert radars[0]._pack is not None
+            assert [(d.truth_id, d.value.tobytes()) for d in a] == [(d.truth_id, d.value.tobytes()) for d in b]
+            n_det += len(a)
+    assert n_det > 10 and radars[0]._pool_i == radars[1]._pool_i
