@@ -146,14 +146,18 @@ def interpolate_rotations(R0, R1, s) -> np.ndarray:
     """Slerp between rotation matrices: R0 exp(s log(R0^T R1)) for s (n,) in [0, 1] -> (n, 3, 3).
 
     Closed form (Rodrigues) of the relative rotation's axis and angle, no
-    quaternion round trip; for a relative angle below 1e-12 rad it returns R0.
+    quaternion round trip; below 1e-6 rad the angle is taken from atan2 (acos rounds
+    angles below ~1e-8 rad to 0); an exactly zero relative rotation returns R0.
     """
     R0 = np.asarray(R0, float)
     Rr = R0.T @ np.asarray(R1, float)
     s = np.atleast_1d(np.asarray(s, float))
     c = max(-1.0, min(1.0, 0.5 * (Rr[0, 0] + Rr[1, 1] + Rr[2, 2] - 1.0)))
     th = math.acos(c)
-    if th < 1e-12:
+    v = (Rr[2, 1] - Rr[1, 2], Rr[0, 2] - Rr[2, 0], Rr[1, 0] - Rr[0, 1])  # 2 sin(th) k
+    if th < 1e-6:   # acos loses th near c = 1 (1e-8 rad rounds to 0): th = atan2(sin th, cos th) there
+        th = math.atan2(0.5 * math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]), c)
+    if th == 0.0:
         return np.broadcast_to(R0, (len(s), 3, 3)).copy()
     if th > math.pi - 1e-6:   # near a half turn: axis from the symmetric part
         k = np.sqrt(np.maximum((np.diag(Rr) + 1.0) / 2.0, 0.0))
@@ -161,7 +165,7 @@ def interpolate_rotations(R0, R1, s) -> np.ndarray:
         k = Rr[:, i] + np.eye(3)[i]
         k /= np.linalg.norm(k)
     else:
-        k = np.array([Rr[2, 1] - Rr[1, 2], Rr[0, 2] - Rr[2, 0], Rr[1, 0] - Rr[0, 1]]) / (2.0 * math.sin(th))
+        k = np.array(v) / (2.0 * math.sin(th))
     K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
     a = s * th
     rel = np.eye(3) + np.sin(a)[:, None, None] * K + (1.0 - np.cos(a))[:, None, None] * (K @ K)

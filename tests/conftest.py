@@ -14,3 +14,12 @@ def _fast_paths_decided():
     from uavsim.info import check_fast_paths
 
     check_fast_paths()
+
+
+# Hypothesis draws its examples from a fixed seed (the suite is deterministic: the same examples on every
+# run and machine, no example database); HYPOTHESIS_PROFILE=explore searches afresh.
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("deterministic", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))

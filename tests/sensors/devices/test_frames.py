@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -12,6 +13,7 @@ from sensors.frames import (
     compose,
     mount_rotation,
     quat_to_mat,
+    rot_y,
     sensor_to_body,
     spherical_to_cartesian,
     transform_points,
@@ -68,3 +70,13 @@ def test_interpolate_rotations_is_slerp(a, b, c, d):
     got = interpolate_rotations(R0, R1, s)
     assert np.allclose(got, ref, atol=1e-9)
     assert np.allclose(got[0], R0, atol=1e-12) and np.allclose(got[-1], R1, atol=1e-9)
+
+
+@pytest.mark.parametrize("angle_rad", [1e-9, 1e-8, 1e-7, 1e-5, 0.5])
+def test_interpolate_rotations_keeps_tiny_relative_rotations(angle_rad):
+    """Halfway between R0 and R0 Ry(theta) is R0 Ry(theta / 2), also where acos rounds theta to 0 (1e-8)."""
+    from sensors.frames import interpolate_rotations
+    R0 = mount_rotation(0.3, 0.2, 0.1)
+    R1 = R0 @ rot_y(angle_rad)
+    got = interpolate_rotations(R0, R1, [0.5])[0]
+    assert np.allclose(got, R0 @ rot_y(0.5 * angle_rad), rtol=0.0, atol=1e-15)
