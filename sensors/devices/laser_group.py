@@ -11,6 +11,14 @@ laser at the tick time, and a Detection only on a hit in
 ``Rangefinder.detection_from_range`` (its own Generator, as ``measure``).
 It gives the detections of ``SensorHook`` + ``Rangefinder.measure`` for each
 member (tests/sensors/devices/test_laser_group.py).
+
+``miss_sink`` (default None: nothing is kept): a callable
+``sink(sensor_id, t_s (n,), origins (n, 3), directions (n, 3))`` given each
+ray cast that found no return within max_range_m (the safe shape fitter's
+free space, ``uavsim.encounter.ray_fitting``); it draws nothing, so the
+detections are the same with or without it. Rays the cull drops (and the
+ticks the compiled loop runs without calling ``tick``) are not given: they
+can reach no geom, so they pass far from every obstacle.
 """
 
 from __future__ import annotations
@@ -108,6 +116,7 @@ class LaserGroupHook:
         self._movers = np.array(movers or [], dtype=float).reshape(-1, 7)
         self._rot, self._rays = np.empty(9), np.empty((len(self.hooks), 6))
         self._ray = world.raycaster.ray
+        self.miss_sink = None  # sink(sensor_id, t (n,), origins (n, 3), directions (n, 3)) of the misses cast
 
     def tick(self, t_s: float, runner) -> list[Detection]:
         """Measure every member at ``t_s`` (inside the runner's last physics step); the detections."""
@@ -130,6 +139,8 @@ class LaserGroupHook:
             o, d = rays[n, :3].copy(), rays[n, 3:]
             dist, gid = ray(o, d, t_s, unit=True)
             if not (rmin <= dist <= rmax):
+                if dist > rmax and self.miss_sink is not None:
+                    self.miss_sink(sen.sensor_id, np.array([t_s]), o[None], d[None].copy())
                 continue
             pose = SensorPose(o, rot.reshape(3, 3) @ hook.R_body_sensor, _ZERO3)
             out.extend(sen.detection_from_range(t_s, dist, gid, pose, world))

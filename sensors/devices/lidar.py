@@ -24,6 +24,12 @@ hook, which casts every scheduled ray in (t_a, t_b] from poses given by
 ``pose_track(times) -> (positions (n, 3), R_world_sensor (n, 3, 3))``;
 ``linear_pose_track`` interpolates two poses (linear position, slerp
 rotation) the way the runner interpolates inside one physics step.
+
+``Lidar.miss_sink`` (default None): a callable ``sink(sensor_id, t_s (n,),
+origins (n, 3), directions (n, 3))`` given the rays of ``measure`` and
+``scan`` that found no return within max_range_m (free space for the safe
+shape fitter, ``uavsim.encounter.ray_fitting``); it draws nothing, so the
+detections are the same with or without it.
 """
 
 from __future__ import annotations
@@ -160,6 +166,7 @@ class Lidar:
             self._sequence = np.arange(n)
         self._sig = np.array([config.sigma_range_m, config.sigma_angle_rad, config.sigma_angle_rad])
         self._cov = np.diag(self._sig ** 2)
+        self.miss_sink = None  # sink(sensor_id, t (n,), origins (n, 3), directions (n, 3)) of the misses cast
 
     @property
     def sensor_id(self) -> str:
@@ -188,7 +195,10 @@ class Lidar:
         local = self._local[self.position_index(k)]
         D = np.ascontiguousarray(np.einsum("nij,nj->ni", R, local))
         dist, gid = world.raycaster.rays(P, D, t)
-        bad = (dist > self.config.max_range_m) | (dist < self.config.min_range_m)
+        far = dist > self.config.max_range_m
+        bad = far | (dist < self.config.min_range_m)
+        if self.miss_sink is not None and np.any(far):
+            self.miss_sink(self.config.name, t[far], P[far], D[far])
         dist[bad] = np.inf
         gid[bad] = -1
         return LidarScan(t, k, P, R, local, dist, gid)
@@ -227,6 +237,9 @@ class Lidar:
         u = pose.rotation @ self._local[j]
         dist, gid = world.raycaster.ray(pose.position_m, u, t_s, unit=True)
         if not (self.config.min_range_m <= dist <= self.config.max_range_m):
+            if dist > self.config.max_range_m and self.miss_sink is not None:
+                self.miss_sink(self.config.name, np.array([float(t_s)]), np.array(pose.position_m, float)[None],
+                               u[None])
             return []
         rae = self._rae[j].copy()
         rae[0] = dist

@@ -30,7 +30,11 @@ Data flow inside the loop, per tick of each hook (runner time t):
   ~20-100 ms each): a track is fitted at most once per tick, only within
   ``max_range_m`` of the aircraft, only with >= ``min_points`` returns, and
   refitted only when the returns new since its last fit are >= ``min_points``
-  and >= ``min_new_fraction`` x the returns that fit used.
+  and >= ``min_new_fraction`` x the returns that fit used. With
+  ``shape_fitting.fitter = "rays"`` the beam sensors' rays as cast (hits and
+  misses) are fitted with the safe fitter first (``uavsim.encounter.ray_fitting``);
+  a track without such a fit (e.g. only a radar sees it) keeps the point fit.
+  Every fit the planner is given is logged in ``ClosedLoop.fit_log`` (time, track id, fit).
 - ``planning`` (planner.rate_hz): what the planner knows of the obstacles
   (``[perception] mode``: the confirmed tracks and their fits, or the truth;
   ``uavsim.encounter.perception``), with zones from planners.zones.ZonePolicy;
@@ -157,6 +161,12 @@ class ClosedLoop:
         self._fit_cfg = None
         if s.shape_fitting.enabled:
             self._fit_cfg = FitConfig(max_points=s.shape_fitting.max_points, max_nfev=s.shape_fitting.max_nfev)
+        self.fit_log: list[tuple[float, int, Any]] = []   # every fit stored: (t_s, track id, fit)
+        self.rays: Any = None   # uavsim.encounter.ray_fitting.RayFitting with fitter = "rays"
+        if s.shape_fitting.enabled and s.shape_fitting.fitter == "rays":
+            # imported here: its compiled kernels (fast-path family "rays") are then registered only when used
+            from uavsim.encounter.ray_fitting import RayFitting
+            self.rays = RayFitting(s.shape_fitting, self.sensors, self.hooks, self.fit_seed)
 
     # ------------------------------------------------------------ sensors
     def _sensor_tick(self, hook: DetectionHook) -> Callable[[float, Runner], None]:
@@ -203,9 +213,16 @@ class ClosedLoop:
                 self.first_detection_s[d.truth_id] = d.t_s
             if fit and d.frame in _RANGE_FRAMES:
                 self._pts.append((d.t_s, detection_point_world(d), d.sensor_position_m))
+                if self.rays is not None:
+                    self.rays.take(d)
 
     # ------------------------------------------------------------ fitting
     def _fit_tick(self, t_s: float, _runner: Runner) -> None:
+        ray_fits = None
+        if self.rays is not None:   # the safe fits of the rays first; the point fits for the other tracks
+            made = self.rays.fit_tick(t_s, self.tracker.tracks, self.runner.position)
+            self.fit_log.extend((t_s, tid, f) for tid, f in made.items())
+            ray_fits = self.rays.fits
         cut = t_s - _POINT_WINDOW_S
         self._pts = [p for p in self._pts if p[0] >= cut]
         tracks = self.tracker.tracks
@@ -259,6 +276,8 @@ class ClosedLoop:
                 self.n_bad_fits += 1  # a non-finite or absurd fit (reported to sensors.shapes) is not used
                 continue
             self.fits[tr.track_id] = _Fit(centre, t_s, radius, sh)
+            if ray_fits is None or tr.track_id not in ray_fits:
+                self.fit_log.append((t_s, tr.track_id, self.fits[tr.track_id]))
 
     # ------------------------------------------------------------ planning
     def obstacle_set(self, t_s: float, p_own: np.ndarray, v_own: np.ndarray) -> ObstacleSet:
@@ -266,7 +285,8 @@ class ClosedLoop:
         rows = self.track_rows if self.record else None
         pc = self.s.perception
         if pc.mode == "sensors":
-            return track_obstacles(self.tracker.tracks, self.fits, self.s.shape_fitting.prior_radius_m, self.policy,
+            fits = self.fits if self.rays is None else {**self.fits, **self.rays.fits}   # a ray fit first
+            return track_obstacles(self.tracker.tracks, fits, self.s.shape_fitting.prior_radius_m, self.policy,
                                    t_s, v_own, rows, with_covariance=self._predictive)
         known = ~np.isnan(self.first_detection_s) if pc.mode == "oracle_detected" else None
         return truth_obstacles(self.world, t_s, p_own, v_own, pc.range_m, self.policy, known, rows)

@@ -256,6 +256,9 @@ class TrackingConfig(_Model):
     score_p_track_loss: Num | None = F(None, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
 
 
+FITTERS = ("points", "rays")
+
+
 class ShapeFittingConfig(_Model):
     """Superellipsoid fitting of each track's range returns (sensors.shapes.fitting).
 
@@ -270,6 +273,16 @@ class ShapeFittingConfig(_Model):
     new since its last fit number at least ``min_points`` and at least
     ``min_new_fraction`` of the returns that fit used; each refit is warm
     started from the previous fit (carried along by the track velocity).
+
+    ``fitter``: what is fitted. ``"points"`` (the default): the range returns
+    of every range sensor as points (``sensors.shapes.fitting.fit_superellipsoid``).
+    ``"rays"``: the rays of the beam sensors (lasers, lidars) as cast, hits
+    and misses, with the safe fitter (``sensors.shapes.safe_fit.fit_rays``:
+    a shape that holds the obstacle, each hidden semi-axis grown up to the
+    free space the rays crossed or ``max_semi_axis_m``, the prior size limit
+    of the obstacle class; ``uavsim.encounter.ray_fitting``); a track the
+    rays give no fit (e.g. one only a radar sees: its returns are not rays
+    with a known beam) keeps the point fit of its returns.
     """
 
     enabled: Bool = F(True)
@@ -282,6 +295,8 @@ class ShapeFittingConfig(_Model):
     prior_radius_m: Num = F(2.0, lo=0.0)
     max_fit_radius_m: Num = F(200.0, lo=0.0, lo_open=True)  # fits with a larger bounding radius are ignored
     max_range_m: Num = F(80.0, lo=0.0, lo_open=True)  # tracks farther from the aircraft are not fitted
+    fitter: Literal[FITTERS] = F("points", added="0.3")
+    max_semi_axis_m: Num = F(5.0, lo=0.0, hi=500.0, lo_open=True, added="0.3")  # "rays" only: size prior
 
 
 PLANNER_KINDS = ("potential_field", "predictive", "velocity_obstacle", "none")

@@ -204,3 +204,46 @@ def test_range_rate_sensors_move_with_the_lever_arm():
     lever = pose.position_m - np.array([0.0, 0.0, 100.0])
     np.testing.assert_allclose(pose.velocity_mps, Runner.velocity + np.cross([0.0, 0.0, 0.3], lever), atol=1e-12)
     assert abs(lever[1]) > 1.0   # a real lever arm
+
+
+def test_laser_group_miss_sink_gives_the_misses_cast_and_leaves_the_detections_alone():
+    """``miss_sink`` (the rays fitter's free space) gets exactly the cast rays without a return within
+    reach, in the world frame at their tick time, and draws nothing: the detections are those of a twin
+    group without it, bit for bit."""
+    from uavsim.encounter.closed_loop import build
+    from uavsim.encounter.components import sensor_models
+    from uavsim.encounter.scenario import scenario_from_dict, scenario_to_dict
+
+    d = scenario_to_dict(load_scenario(SCEN / "standard.toml"))
+    ob = d["obstacles"][0]
+    # left: a plate 1.5 m above the laser's line (inside its bounding sphere: cast, and missed); right: a ball
+    d["obstacles"] = [{**ob, "name": "plate", "position_m": [-28.0, 20.0, 101.5], "velocity_mps": [0.0, 0.0, 0.0],
+                       "shape": {"kind": "box", "a_m": 4.0, "b_m": 4.0, "c_m": 0.5}},
+                      {**ob, "name": "ball", "position_m": [28.0, 25.0, 100.0], "velocity_mps": [0.0, 0.0, 0.0],
+                       "shape": {**ob["shape"], "radius_m": 3.0}}]
+    s = scenario_from_dict(d)
+    world, runner, _, _ = build(s, record=False)
+
+    def lasers():
+        sens = sensor_models(s, [np.random.default_rng(k) for k in range(len(s.sensors))])
+        return [x for x in sens if x.sensor_id.startswith("laser")]
+
+    with_sink, plain = LaserGroupHook(lasers(), world), LaserGroupHook(lasers(), world)
+    misses = []
+    with_sink.miss_sink = lambda sid, t, o, d: misses.append((sid, t.copy(), o.copy(), d.copy()))
+    n_det = 0
+    for _ in range(600):
+        runner.step()
+        t0, t1 = runner.step_endpoints()[:2]
+        for t in np.arange(np.ceil(t0 * 388.0), np.floor(t1 * 388.0) + 1) / 388.0:
+            a, b = with_sink.tick(float(t), runner), plain.tick(float(t), runner)
+            assert [(d.t_s, d.sensor_id, d.value.tobytes()) for d in a] == [(d.t_s, d.sensor_id, d.value.tobytes())
+                                                                            for d in b]
+            n_det += len(a)
+    assert n_det > 20 and len(misses) > 20
+    rc = world.raycaster
+    for sid, t, o, d in misses[:: max(1, len(misses) // 200)]:
+        assert sid in ("laser_left", "laser_right") and t.shape == (1,) and o.shape == d.shape == (1, 3)
+        assert abs(np.linalg.norm(d[0]) - 1.0) < 1e-12
+        dist, _ = rc.ray(o[0], d[0], float(t[0]), unit=True)
+        assert not dist <= 100.0   # no return within the LW20/C's reach

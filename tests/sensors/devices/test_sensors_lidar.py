@@ -115,3 +115,31 @@ def test_tilted_scan_plane():
     pts = scan.hit_points_world()
     # a plane tilted up about y meets the wall x = 49 along z - 50 = 49 tan(tilt)
     assert np.allclose(pts[:, 2] - 50.0, WALL_X * math.tan(math.radians(tilt)), atol=1e-9)
+
+
+def test_miss_sink_gets_the_rays_without_a_return_and_changes_no_detection():
+    """``Lidar.miss_sink`` gets the rays of ``scan`` and ``measure`` that found no return within reach
+    (world origin and unit direction at their time); the hits and detections are unchanged."""
+    w = make_world([WALL])
+    lid, twin = Lidar(preset("lw20c_lidar", noise=False)), Lidar(preset("lw20c_lidar", noise=False))
+    got = []
+    lid.miss_sink = lambda sid, t, o, d: got.append((sid, t.copy(), o.copy(), d.copy()))
+    pose = SensorPose([0, 0, 50.0], rot_z(0.6))   # the sweep runs off the wall's end: hits and misses
+    track = linear_pose_track(pose, 0.0, pose, 1.0)
+    scan, ref = lid.scan(0.0, 0.72, track, w), twin.scan(0.0, 0.72, track, w)
+    np.testing.assert_array_equal(scan.range_m, ref.range_m)
+    t = np.concatenate([g[1] for g in got])
+    miss = ~np.isfinite(scan.range_m)
+    assert 0 < miss.sum() < len(miss)
+    np.testing.assert_array_equal(t, scan.t_s[miss])
+    d = np.concatenate([g[3] for g in got])
+    np.testing.assert_allclose(d, np.einsum("nij,nj->ni", scan.rotation[miss], scan.direction_sensor[miss]), atol=1e-12)
+    got.clear()
+    k = int(np.flatnonzero(miss)[0])
+    tk = float(scan.t_s[k])
+    assert lid.measure(tk, pose, w) == [] and twin.measure(tk, pose, w) == []
+    assert len(got) == 1 and got[0][0] == "lidar_nose" and got[0][1][0] == tk
+    np.testing.assert_allclose(got[0][3][0], d[0], atol=1e-12)   # the scan's first miss, as measure casts it
+    np.testing.assert_allclose(got[0][2][0], [0.0, 0.0, 50.0], atol=0)
+    kh = int(np.flatnonzero(~miss)[0])
+    assert len(lid.measure(float(scan.t_s[kh]), pose, w)) == 1 and len(got) == 1

@@ -1,0 +1,69 @@
+"""experiments.loop_fit_safety: the true-solid sampler its coverage rests on (closed forms), and a quick run."""
+
+import math
+
+import numpy as np
+import pytest
+
+from experiments.loop_fit_safety import true_interior
+from uavsim.world.obstacles import Obstacle, Shape, Static
+
+
+def test_box_and_cylinder_samples_are_uniform_in_the_true_solid():
+    """Points inside the (yawed) box / cylinder only, uniform: the share inside an inscribed ball (box) or an
+    inner coaxial cylinder of radius R/2 is its volume ratio, pi/6 x (2r)^3 / (8abc) and 1/4 (4 sigma)."""
+    rng = np.random.default_rng(1)
+    n = 40000
+    box = Obstacle("box", Shape.BOX, (2.0, 3.0, 2.0), Static((10.0, -5.0, 50.0)), yaw_rad=0.7)
+    p = true_interior(box, 0.0, n, rng) - [10.0, -5.0, 50.0]
+    c, s = math.cos(0.7), math.sin(0.7)
+    loc = p @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    assert np.all(np.abs(loc) <= [2.0, 3.0, 2.0])
+    share = np.mean(np.linalg.norm(loc, axis=1) <= 2.0)
+    want = (4.0 / 3.0 * math.pi * 8.0) / (8.0 * 2.0 * 3.0 * 2.0)
+    assert abs(share - want) < 4.0 * math.sqrt(want * (1 - want) / n)
+    cyl = Obstacle("cyl", Shape.CYLINDER, (2.0, 5.0), Static((0.0, 0.0, 20.0)))
+    q = true_interior(cyl, 3.0, n, rng) - [0.0, 0.0, 20.0]
+    r = np.hypot(q[:, 0], q[:, 1])
+    assert np.all(r <= 2.0) and np.all(np.abs(q[:, 2]) <= 5.0)
+    assert abs(np.mean(r <= 1.0) - 0.25) < 4.0 * math.sqrt(0.25 * 0.75 / n)
+    ball = Obstacle("ball", Shape.SPHERE, (1.5,), Static((1.0, 2.0, 3.0)))
+    b = true_interior(ball, 0.0, n, rng) - [1.0, 2.0, 3.0]
+    assert np.all(np.linalg.norm(b, axis=1) <= 1.5 + 1e-12)
+    assert abs(np.mean(np.linalg.norm(b, axis=1) <= 0.75) - 0.125) < 4.0 * math.sqrt(0.125 * 0.875 / n)
+
+
+@pytest.mark.slow
+def test_quick_run_scores_every_flight_with_both_fitters(tmp_path):
+    from experiments.loop_fit_safety import run
+
+    res = run(tmp_path, quick=True, seed=0)
+    assert all(c["passed"] for c in res["checks"])
+    rows = {(r["set"], r["fitter"]): r for r in res["summary"]}
+    assert {f for _, f in rows} == {"points", "rays"}
+    assert rows[("shipped", "rays")]["ray_fits"] == 0            # the shipped lasers never hit
+    assert rows[("shipped_lidar", "rays")]["ray_fits"] >= 1
+    assert (tmp_path / "results.json").exists() and (tmp_path / "report.md").exists()
+
+
+@pytest.mark.slow
+def test_closed_loop_rays_fits_the_avoider_uses_hold_the_obstacle():
+    """The shipped head-on and 30-deg encounters with the thesis lidar (70 deg, 50 sweeps/s) added, both fitters
+    on the same seeds: every fit the planner is given with ``fitter = "rays"`` is a safe (ray) fit whose sphere
+    (what the planner uses) holds >= 95 % of the true ball and whose shape holds >= 85 % (measured: 0.89 and 1.0;
+    the shape's 95 % is not reached on every fit, see the notes of issue 19); the point fits of the same
+    flights hold almost nothing of it (median coverage < 0.1: the measure tells them apart)."""
+    from experiments.loop_fit_safety import LIDAR, SCENARIOS_DIR, fly
+    from uavsim.encounter.scenario import load_scenario, scenario_to_dict
+
+    for name in ("head_on", "angled_30"):
+        d = scenario_to_dict(load_scenario(SCENARIOS_DIR / f"{name}.toml"))
+        d["sensors"].append(dict(LIDAR))
+        rays = fly(d, "rays", np.random.SeedSequence(0))
+        scored = [f for f in rays["fits"] if not f["spurious"]]
+        assert scored and all(f["kind"] == "rays" and f["n_misses"] > 0 for f in scored)
+        assert min(f["planner_coverage"] for f in scored) >= 0.95
+        assert min(f["coverage"] for f in scored) >= 0.85
+        assert not rays["collision"]
+        points = fly(d, "points", np.random.SeedSequence(0))
+        assert np.median([f["coverage"] for f in points["fits"] if not f["spurious"]]) < 0.1

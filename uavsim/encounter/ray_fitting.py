@@ -1,0 +1,275 @@
+"""Safe shape fits of the tracks from the beam sensors' rays as cast (``[shape_fitting] fitter = "rays"``).
+
+The closed loop's ``fitter = "points"`` fits each track's range returns as points
+(``sensors.shapes.fitting.fit_superellipsoid``). With ``"rays"`` the fitter is
+``sensors.shapes.safe_fit.fit_rays``: it takes the rays as cast, hits and misses,
+and returns a shape that holds the obstacle (each semi-axis observed / bounded /
+unbounded). This module keeps the rays and fits them per track:
+
+- **Rays kept** (last ``WINDOW_S``): the hits of the beam sensors (single-ray
+  rangefinders and lidars; ``is_beam_sensor``) from their detections (origin =
+  sensor position, direction and range of the measured point, so the hits are
+  the points the ``"points"`` fitter uses) and their misses, given by the
+  devices' ``miss_sink`` (``LaserGroupHook``, ``Lidar``): each ray cast that
+  found no return within the sensor's reach, with its origin and direction in
+  the world frame. Laser ticks whose rays can reach no geom are culled inside
+  the compiled loop kernel (``uavsim.flight.loop_kernel``) and in
+  ``LaserGroupHook.tick`` and never reach Python: such a ray enters no geom's
+  bounding sphere, so it passes far from every obstacle and carries no
+  constraint for any track (a track on a real obstacle). Radar returns are not
+  rays with a known beam (their angle error, degrees, would make the ray up to
+  the return a wrong free-space constraint): they are not fitted here, and a
+  track only a radar sees keeps the closed loop's point fit. Rangefinders with a cone
+  beam or latency give no misses (fewer constraints, never a wrong one).
+- **Association** (each fitting tick): a point tracker splits a large or
+  densely scanned obstacle into several tracks, the young ones with large
+  velocity errors. The tracks within ``max_range_m`` of the aircraft are
+  taken in order of their velocity std, smallest first; each takes the hits
+  not yet taken whose point lies within ``association_radius_m`` of its
+  position extrapolated to the hit's time, moves them to the fit time with its
+  velocity and splits them into obstacles by single linkage (``LINK_M``,
+  ``sensors.shapes.clustering.euclidean_clusters``); each group of at least
+  ``min_points`` hits is fitted with the misses whose segment (origin to
+  origin + max range x direction) passes within ``association_radius_m`` +
+  the group's radius of the group's centre at the ray's time. Then every
+  track takes the fit of the nearest obstacle fitted in the tick (within
+  ``association_radius_m`` of its hits): a fragment track holds the whole
+  obstacle, fitted with the most certain velocity near it, not only the
+  returns nearest to it (the points fitter gives each return to its nearest
+  track). Two obstacles closer than ``LINK_M`` are one group: one
+  superellipsoid need not hold both.
+- **Motion**: each ray is moved to the fit time with the track velocity
+  (origin and hit alike), so a moving obstacle's rays are those of one shape.
+  The velocity's own error moves an old ray by sigma_v x age (sigma_v: the
+  largest velocity std of the fitting track): rays are kept up to the age
+  where that reaches ``MOTION_SIGMA_MAX_M`` (at most ``WINDOW_S``), and the fit's
+  range sigma is sqrt(sigma_r^2 + (sigma_v x age_max)^2) (the misses'
+  tolerance and the margins grow with it: a wrong free-space constraint would
+  cut into the obstacle, a larger tolerance only lets the shape grow).
+- **Scans** (``fit_rays`` takes each scan's silhouette between its misses and
+  hits): one per sensor and lidar sweep (``LidarConfig.sweep_period_s``), or per
+  sensor and ``LASER_SCAN_S`` for a single-ray rangefinder.
+- **Budget**: the points fitter's (``ShapeFittingConfig``): at most one fit per
+  track and tick, within ``max_range_m``, with >= ``min_points`` hits, a refit
+  only with enough new hits; the newest ``max_points`` hits and
+  ``MAX_MISSES`` misses. Each refit is warm-started from the previous
+  estimate carried along by the track velocity (``SafeFit.estimate``), with the
+  along-beam polish of ``OnlineRayFitter`` when that fit's depth was observed.
+  The range sigma is the beam sensors' largest; misses are free space up to
+  the smallest reach (a conservative length).
+
+The planner gets the safe shape's centre and bounding radius
+(``uavsim.encounter.perception``), as it gets the point fit's; a track with
+no ray fit keeps its point fit (``uavsim.encounter.closed_loop``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from sensors.detection import Detection
+from sensors.devices.lidar import Lidar
+from sensors.devices.rangefinder import Rangefinder
+from sensors.frames import detection_point_world
+from sensors.shapes.clustering import euclidean_clusters
+from sensors.shapes.fitting import FitConfig
+from sensors.shapes.safe_fit import SafeFit, SafetyConfig, fit_rays
+
+__all__ = ["WINDOW_S", "LASER_SCAN_S", "MAX_MISSES", "MOTION_SIGMA_MAX_M", "LINK_M", "RayFit", "RayFitting", "is_beam_sensor"]
+
+WINDOW_S = 3.0  # rays kept [s] (the points fitter's window)
+LASER_SCAN_S = 0.25  # one "scan" of a single-ray rangefinder [s]
+MAX_MISSES = 1500  # newest misses per track and fit
+LINK_M = 2.0  # hits (moved to the fit time) closer than this are of one obstacle (single linkage)
+MOTION_SIGMA_MAX_M = 0.5  # rays older than this / sigma_v [s] are not used (their motion error)
+
+
+def is_beam_sensor(sensor: Any) -> bool:
+    """A sensor whose rays are known as cast: a single-ray rangefinder or a lidar."""
+    return isinstance(sensor, Lidar) or (isinstance(sensor, Rangefinder) and sensor.single_ray)
+
+
+@dataclass
+class RayFit:
+    """One track's fit as the planner reads it (``center_m``, ``t_ref_s``, ``bounding_radius_m``) and the
+    safe fit itself (``safe``; ``shape`` is its safe shape)."""
+
+    center_m: np.ndarray
+    t_ref_s: float
+    bounding_radius_m: float
+    shape: Any
+    safe: SafeFit
+    n_hits: int
+    n_misses: int
+    range_sigma_m: float  # the fit's range sigma: the sensors' with the motion error (module docstring)
+
+
+class _Buffer:
+    """Growing arrays of rays: time, sensor index, origin (3), direction (3), range (inf: miss)."""
+
+    def __init__(self) -> None:
+        self._rows: list[np.ndarray] = []
+        self.data = np.zeros((0, 11))
+
+    def add(self, rows: np.ndarray) -> None:
+        self._rows.append(rows)
+
+    def pack(self, t_cut: float) -> np.ndarray:
+        if self._rows:
+            self.data = np.vstack([self.data, *self._rows])
+            self._rows = []
+        self.data = self.data[self.data[:, 0] >= t_cut]
+        return self.data
+
+
+class RayFitting:
+    """The ray store and the per-track safe fits of one closed loop (see the module docstring)."""
+
+    def __init__(self, sf, sensors: Sequence[Any], hooks: Sequence[Any], seed: int) -> None:
+        self.sf = sf
+        beams = [s for s in sensors if is_beam_sensor(s)]
+        self._index = {s.sensor_id: k for k, s in enumerate(beams)}
+        self._scan_s = np.array([s.config.sweep_period_s if isinstance(s, Lidar) else LASER_SCAN_S for s in beams]
+                                + [1.0])
+        self.max_range_m = min((float(s.config.max_range_m) for s in beams), default=1.0)
+        sigma = max((float(s.config.sigma_range_m) for s in beams), default=0.1)
+        self.config = FitConfig(range_sigma_m=sigma, max_points=sf.max_points, max_nfev=sf.max_nfev)
+        self.safety = SafetyConfig(max_semi_axis_m=sf.max_semi_axis_m)
+        self.seed = int(seed)
+        self.hits, self.misses = _Buffer(), _Buffer()
+        self.fits: dict[int, RayFit] = {}
+        self._fit_n: dict[int, tuple[float, int]] = {}
+        self.n_bad_fits = 0
+        for hook in hooks:   # the laser groups give their misses; a lidar's own hook calls Lidar.measure
+            if hasattr(hook, "miss_sink"):
+                hook.miss_sink = self._miss
+            for h in getattr(hook, "hooks", ()):
+                if isinstance(h.sensor, Lidar):
+                    h.sensor.miss_sink = self._miss
+
+    # ------------------------------------------------------------ rays in
+    def _miss(self, sensor_id: str, t_s: np.ndarray, origins: np.ndarray, directions: np.ndarray) -> None:
+        k = self._index.get(sensor_id)
+        if k is None:
+            return
+        n = len(t_s)
+        rows = np.empty((n, 11))
+        rows[:, 0], rows[:, 1], rows[:, 2:5], rows[:, 5:8] = t_s, k, origins, directions
+        rows[:, 8:] = np.inf
+        self.misses.add(rows)
+
+    def take(self, d: Detection) -> None:
+        """One range detection (a hit if its sensor is a beam sensor; others are ignored)."""
+        k = self._index.get(d.sensor_id)
+        if k is None:
+            return
+        o = np.asarray(d.sensor_position_m, dtype=float)
+        p = detection_point_world(d)
+        u = p - o
+        r = float(np.linalg.norm(u))
+        if not r > 0.0:
+            return
+        row = np.empty((1, 11))
+        row[0, 0], row[0, 1], row[0, 2:5], row[0, 5:8], row[0, 8:] = d.t_s, k, o, u / r, r
+        self.hits.add(row)
+
+    # ------------------------------------------------------------ fitting
+    def fit_tick(self, t_s: float, tracks, own_position: np.ndarray) -> dict[int, RayFit]:
+        """Refit the tracks due at ``t_s``; returns the fits made in this tick (track id -> RayFit)."""
+        sf = self.sf
+        live = {tr.track_id for tr in tracks}
+        for tid in [k for k in self.fits if k not in live]:
+            del self.fits[tid]
+            self._fit_n.pop(tid, None)
+        cut = t_s - WINDOW_S
+        H, M = self.hits.pack(cut), self.misses.pack(cut)
+        made: dict[int, RayFit] = {}
+        if not tracks or not len(H):
+            return made
+        pos = np.array([tr.position_m for tr in tracks])
+        vel = np.array([tr.velocity_mps for tr in tracks])
+        tref = np.array([tr.t_s for tr in tracks])
+        th = H[:, 0]
+        pts = H[:, 2:5] + H[:, 5:8] * H[:, 8:9]
+        now = pos + vel * (t_s - tref)[:, None]
+        sig_v = np.array([math.sqrt(max(float(np.max(np.diag(tr.covariance)[3:6])), 0.0)) for tr in tracks])
+        live_near = np.linalg.norm(now - own_position, axis=1) <= sf.max_range_m  # far tracks are not fitted
+        taken = np.zeros(len(th), dtype=bool)
+        groups_made: list[tuple[np.ndarray, RayFit]] = []
+        for j in np.argsort(sig_v, kind="stable").tolist():
+            if not live_near[j]:
+                continue
+            tr = tracks[j]
+            age_max = WINDOW_S if sig_v[j] * WINDOW_S <= MOTION_SIGMA_MAX_M else MOTION_SIGMA_MAX_M / sig_v[j]
+            pred = pos[j][None, :] + vel[j][None, :] * (th - tref[j])[:, None]
+            sel = ~taken & (np.linalg.norm(pts - pred, axis=1) <= sf.association_radius_m) & (th >= t_s - age_max)
+            taken |= sel   # the hits are this track's to fit (a less certain track near it gets its fits)
+            n_sel = int(np.sum(sel))
+            t_last, n_last = self._fit_n.get(tr.track_id, (-math.inf, 0))
+            n_new = int(np.sum(sel & (th > t_last)))
+            if n_sel < sf.min_points or n_new < max(sf.min_points, sf.min_new_fraction * n_last):
+                continue
+            self._fit_n[tr.track_id] = (float(np.max(th[sel])), min(n_sel, sf.max_points))
+            fresh = M[M[:, 0] >= t_s - age_max]
+            idx = np.flatnonzero(sel)
+            moved = pts[idx] + vel[j][None, :] * (t_s - th[idx])[:, None]
+            for g in euclidean_clusters(moved, LINK_M, min_points=sf.min_points):
+                hits = H[idx[g]][-sf.max_points:]
+                centre = moved[g].mean(axis=0)
+                reach = sf.association_radius_m + float(np.max(np.linalg.norm(moved[g] - centre, axis=1)))
+                misses = fresh[self._near_segment(fresh, centre, vel[j], t_s, reach)][-MAX_MISSES:]
+                sigma = math.hypot(self.config.range_sigma_m, sig_v[j] * min(age_max, t_s - float(hits[0, 0])))
+                fit = self._fit(t_s, tr.track_id, vel[j], hits, misses, sigma, moved[g])
+                if fit is not None:
+                    groups_made.append((moved[g], fit))
+        if not groups_made:
+            return made
+        # every track near the aircraft takes the fit of the nearest obstacle fitted now (within the radius)
+        for k in np.flatnonzero(live_near).tolist():
+            gap = [float(np.min(np.linalg.norm(P - now[k], axis=1))) for P, _ in groups_made]
+            g = int(np.argmin(gap))
+            if gap[g] <= sf.association_radius_m:
+                self.fits[tracks[k].track_id] = made[tracks[k].track_id] = groups_made[g][1]
+        return made
+
+    def _near_segment(self, M: np.ndarray, p: np.ndarray, v: np.ndarray, t_ref: float, radius_m: float) -> np.ndarray:
+        """Which misses' segments pass within ``radius_m`` of p + v (t - t_ref) at their time t."""
+        c = p[None, :] + v[None, :] * (M[:, 0:1] - t_ref)
+        s = np.clip(np.sum((c - M[:, 2:5]) * M[:, 5:8], axis=1), 0.0, self.max_range_m)
+        return np.linalg.norm(M[:, 2:5] + M[:, 5:8] * s[:, None] - c, axis=1) <= radius_m
+
+    def _fit(self, t_s: float, track_id: int, v: np.ndarray, hits: np.ndarray, misses: np.ndarray,
+             sigma_m: float, moved: np.ndarray) -> RayFit | None:
+        """The safe fit of one obstacle's rays, moved to ``t_s`` with velocity ``v`` (``moved``: its hit points
+        so moved), warm-started from the track's last fit if that lies on these hits; None if it fails."""
+        rays = np.vstack([hits, misses])
+        shift = v[None, :] * (t_s - rays[:, 0])[:, None]
+        slot = np.floor(rays[:, 0] / self._scan_s[rays[:, 1].astype(int)])
+        _, scan_ids = np.unique(np.column_stack([rays[:, 1], slot]), axis=0, return_inverse=True)
+        prev = self.fits.get(track_id)
+        init, mode = None, None
+        if prev is not None and float(np.min(np.linalg.norm(
+                moved - (prev.center_m + v * (t_s - prev.t_ref_s)), axis=1))) <= prev.bounding_radius_m + LINK_M:
+            est = prev.safe.estimate
+            c = np.asarray(est.center_m) + v * (t_s - prev.t_ref_s)
+            init = dataclasses.replace(est, center_m=tuple(c))
+            if not prev.safe.fit.safe_depth_used and self.config.polish_residual:
+                mode = self.config.polish_residual
+        cfg = dataclasses.replace(self.config, range_sigma_m=sigma_m)
+        try:
+            safe = fit_rays(rays[:, 2:5] + shift, rays[:, 5:8], rays[:, 8], self.max_range_m, cfg,
+                            self.safety, init=init, seed=self.seed + track_id, scan_ids=scan_ids.reshape(-1),
+                            hit_residual=mode)
+        except ValueError:
+            return None
+        sh = safe.shape
+        centre, radius = np.asarray(sh.center_m, dtype=float), float(sh.bounding_radius_m)
+        if not (math.isfinite(radius) and radius <= self.sf.max_fit_radius_m and np.all(np.isfinite(centre))):
+            self.n_bad_fits += 1
+            return None
+        return RayFit(centre, t_s, radius, sh, safe, len(hits), len(misses), sigma_m)
