@@ -103,3 +103,4 @@ class FitResult:
     class_evidence: float = float("nan")  # cost(round) - cost(free) - ln N: > 0 favours the free class
     alternative: Superellipsoid | None = None  # the best fit of the class not selected (cold fits)
     covariance_data: object = None  # (9, 9) data-only Gauss-Newton covariance of theta (estimate_only fits)
+    depth_unobserved: bool = False  # the depth test (depth_std_m) found the depth loose (set on every path)

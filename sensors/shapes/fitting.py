@@ -255,6 +255,7 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
         th_alt = other[0].x.copy()
         th_alt[:3] += shift
         alternative = prob.shape_of(th_alt)
+    depth_loose = bool(safe_used)
     if estimate_only:
         safe_used = False
     if safe_used:
@@ -291,7 +292,8 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
                      size_std_rel=tuple(float(v) for v in size_std), volume_std_rel=float(vol_std),
                      coverage_margin_rel=float(margin), hit_residual=prob.hit_mode,
                      round_section=bool(round_section), class_evidence=float(evidence),
-                     alternative=alternative, covariance_data=cov_data)
+                     alternative=alternative, covariance_data=cov_data,
+                     depth_unobserved=depth_loose)
 
 
 def _extra_starts(th0: np.ndarray, cfg: FitConfig) -> list[np.ndarray]:

@@ -88,7 +88,7 @@ def _chart(d: np.ndarray, m: np.ndarray) -> np.ndarray:
 
 
 def border_silhouette(rays: RaySet, range_sigma_m: float, neighbours: int = 8, near_spacings: float = 3.0,
-                      max_rays: int | None = None, cache: dict | None = None):
+                      max_rays: int | None = None, cache: dict | None = None, with_sides: bool = False):
     """Silhouette rays between each miss and its nearest hit, and the misses near the obstacle.
 
     Per scan, in a gnomonic chart about the mean hit direction: a miss is on
@@ -104,10 +104,16 @@ def border_silhouette(rays: RaySet, range_sigma_m: float, neighbours: int = 8, n
     all of them). ``max_rays``: at most this many silhouette rays per scan,
     evenly round the silhouette. ``cache``: a dict of per-scan results
     (keyed by scan id) to reuse and fill (a scan's rays do not change:
-    ``OnlineRayFitter`` computes each scan's border once).
+    ``OnlineRayFitter`` computes each scan's border once). ``with_sides``:
+    the silhouette is (origins, dirs, sigma, side, sigma_q) with side an
+    integer label of the scan and the grid direction of the gap (4 per scan:
+    the larger chart component of miss - hit and its sign; rays of one side
+    bracket one edge, whose offset in the grid their quantisation errors
+    share) and sigma_q = gap x range / sqrt(12) without the range-sigma
+    floor (where the edge lies does not depend on the range noise).
     """
     parts = []
-    for g in np.unique(rays.scan_ids):
+    for n_scan, g in enumerate(np.unique(rays.scan_ids)):
         key = g.item() if hasattr(g, "item") else g
         if cache is not None and key in cache:
             got = cache[key]
@@ -117,12 +123,13 @@ def border_silhouette(rays: RaySet, range_sigma_m: float, neighbours: int = 8, n
             if cache is not None:
                 cache[key] = got
         if got is not None:
-            parts.append(got)
+            parts.append(got[:6] + (got[6] + 4 * n_scan, got[7]))
     if not parts:
         empty = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
-        return empty, empty
-    cat = [np.concatenate([p[j] for p in parts]) for j in range(6)]
-    return (cat[0], cat[1], cat[2]), (cat[3], cat[4], cat[5])
+        return (empty + (np.zeros(0, int), np.zeros(0)) if with_sides else empty), empty
+    cat = [np.concatenate([p[j] for p in parts]) for j in range(8)]
+    sil = (cat[0], cat[1], cat[2]) + ((cat[6], cat[7]) if with_sides else ())
+    return sil, (cat[3], cat[4], cat[5])
 
 
 def _scan_border(rays: RaySet, idx: np.ndarray, range_sigma_m: float, neighbours: int, near_spacings: float,
@@ -151,17 +158,23 @@ def _scan_border(rays: RaySet, idx: np.ndarray, range_sigma_m: float, neighbours
         return None
     bm = mi[border]
     bh = hi[near_hit[border]]
+    gv = qm[border] - qh[near_hit[border]]  # each gap in the chart (miss - hit)
     if max_rays is not None and len(bm) > max_rays:
         qb = q[~is_hit][border]
         order = np.argsort(np.arctan2(qb[:, 1] - qh[:, 1].mean(), qb[:, 0] - qh[:, 0].mean()))
         pick = order[np.linspace(0, len(order) - 1, max_rays).round().astype(int)]
-        bm, bh = bm[pick], bh[pick]
+        bm, bh, gv = bm[pick], bh[pick], gv[pick]
     dv = rays.directions[bm] + rays.directions[bh]
     dv /= np.linalg.norm(dv, axis=1, keepdims=True)
     gap = np.arccos(np.clip(np.sum(rays.directions[bm] * rays.directions[bh], axis=1), -1.0, 1.0))
     near = dist <= near_spacings * float(np.max(dist[border]))
-    return (rays.origins[bm], dv, np.maximum(gap * rays.ranges[bh] / math.sqrt(12.0), range_sigma_m),
-            rays.origins[mi[near]], rays.directions[mi[near]], np.full(int(np.sum(near)), rays.max_range_m))
+    # the grid direction of each gap (miss - hit in the chart): 0/1 +-first axis, 2/3 +-second axis
+    ax = (np.abs(gv[:, 1]) > np.abs(gv[:, 0])).astype(int)
+    side = 2 * ax + (gv[np.arange(len(gv)), ax] > 0)
+    sigma_q = gap * rays.ranges[bh] / math.sqrt(12.0)
+    return (rays.origins[bm], dv, np.maximum(sigma_q, range_sigma_m),
+            rays.origins[mi[near]], rays.directions[mi[near]], np.full(int(np.sum(near)), rays.max_range_m),
+            side, sigma_q)
 
 
 def ray_penetration_m(center, yaw_rad: float, sizes, exps, origins, dirs, lengths, samples: int = 16,

@@ -6,7 +6,22 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
 1. **Estimate**: ``fit_superellipsoid`` of the hits, with every miss near the
    obstacle as a free-space row over its whole length, and the silhouette
    taken between each miss and its nearest hit (``rays.border_silhouette``:
-   each gap its own width, no single inferred spacing).
+   each gap its own width, no single inferred spacing). A silhouette row is
+   the signed distance d of the gap's bisector ray over
+   sigma_q sqrt(1 + (n - 1) rho) (``_silhouette_rows``): the edge lies
+   uniformly in the gap, sigma_q = gap x range / sqrt(12), whatever the
+   range noise; the n rays of one side of a scan (one grid direction of the
+   gap) share the edge's offset in the grid, correlation rho
+   (``silhouette_correlation``, 1: an edge along the grid rows, as the
+   vertical edges of this family are in an az/el grid), so together they
+   carry n / (1 + (n - 1) rho) gaps' information, not n. (Before: sigma
+   floored at the range sigma and every ray independent - too weak at
+   0.2 m, too strong at 0.07 m.) A cold fit is solved with the along-beam
+   hit residual (``cold_hit_residual``: the range noise's own likelihood,
+   std sigma at any incidence) unless the fitter's own pipeline
+   (``FitConfig.hit_residual``, along-beam polish only for an observed
+   depth) finds the depth loose: that fit is then kept (the along-beam
+   solve alone can make a loose depth look observed).
 2. **Observability** per semi-axis (a, b, c of the fit's frame): the
    data-only Gauss-Newton standard deviation of its log (priors and the
    circular tie removed, exponents free, ``FitResult.covariance_data``).
@@ -108,6 +123,8 @@ class SafetyConfig:
     view_align_max_deg: float = 20.0  # a hidden horizontal axis is also tried along the view within this
     min_sin_gap: float = 0.2  # a gap's projection on an axis along the rays: gap / max(sin angle, this)
     extra_cold_starts: int = 0  # more free-class starts of a cold estimate (fit_superellipsoid extra_starts)
+    silhouette_correlation: float | None = 1.0  # rho of one side's silhouette rays (step 1; None: floored, independent)
+    cold_hit_residual: str | None = "beam"  # hit residual of a cold estimate (None: FitConfig.hit_residual)
 
     def __post_init__(self) -> None:
         def bad(name, value, what):
@@ -125,6 +142,11 @@ class SafetyConfig:
         m = self.max_semi_axis_m
         if m is not None and not (math.isfinite(m) and m > 0):
             bad("max_semi_axis_m", m, "None or a finite size > 0 (m)")
+        if self.cold_hit_residual not in (None, "normal", "beam"):
+            bad("cold_hit_residual", self.cold_hit_residual, "None, 'normal' or 'beam'")
+        rho = self.silhouette_correlation
+        if rho is not None and not (math.isfinite(rho) and 0 <= rho <= 1):
+            bad("silhouette_correlation", rho, "None or a correlation in [0, 1]")
         if not (isinstance(self.extra_cold_starts, int) and 0 <= self.extra_cold_starts <= 3):
             bad("extra_cold_starts", self.extra_cold_starts, "an integer in 0..3")
         if not (isinstance(self.growth_iterations, int) and self.growth_iterations >= 1):
@@ -176,11 +198,24 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     if int(np.sum(h)) < 5:
         raise ValueError(f"fit_rays.ranges has {int(np.sum(h))} returns: need at least 5")
     sigma = cfg.range_sigma_m
-    sil, near = border_silhouette(rays, sigma, cache=silhouette_cache)
+    sil5, near = border_silhouette(rays, sigma, cache=silhouette_cache, with_sides=True)
+    sil = sil5[:3]
+    sil_fit = sil if saf.silhouette_correlation is None else _silhouette_rows(sil5, saf.silhouette_correlation,
+                                                                              cfg.silhouette_weight)
     hits = rays.points
-    fit = fit_superellipsoid(hits, rays.origins[h], cfg, init=init, seed=seed, scan_ids=rays.scan_ids[h],
-                             hit_residual=hit_residual, misses=near if len(near[0]) else None,
-                             silhouette=sil, estimate_only=True, extra_starts=saf.extra_cold_starts)
+    kw = dict(init=init, seed=seed, scan_ids=rays.scan_ids[h], misses=near if len(near[0]) else None,
+              silhouette=sil_fit, estimate_only=True, extra_starts=saf.extra_cold_starts)
+    beam = saf.cold_hit_residual
+    cold = init is None and hit_residual is None and beam not in (None, cfg.hit_residual)
+    fit = fit_superellipsoid(hits, rays.origins[h], cfg, hit_residual=beam if cold else hit_residual, **kw)
+    if cold and not fit.depth_unobserved:
+        # the fitter's own pipeline (FitConfig.hit_residual, the along-beam polish only for an observed
+        # depth) is asked too: a depth it finds loose is fitted by it (the along-beam residual's floored step at
+        # the rounded edges of a flat face can make a loose depth look observed: a narrow face end-on at
+        # sigma 0.2 m fitted 0.33 m deep); where the two depth tests agree the along-beam fit is kept
+        own = fit_superellipsoid(hits, rays.origins[h], cfg, **kw)
+        if own.depth_unobserved:
+            fit = dataclasses.replace(own, nfev=fit.nfev + own.nfev)
     est = fit.estimate
     cons = _Constraints(rays, sigma, saf.miss_tolerance_sigmas * sigma)
     alt = fit.alternative
@@ -189,7 +224,7 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
         # other class's, refitted from itself (its own covariance), if the free space says it is better
         refit = fit_superellipsoid(hits, rays.origins[h], cfg, init=alt, seed=seed,
                                    scan_ids=rays.scan_ids[h], misses=near if len(near[0]) else None,
-                                   silhouette=sil, estimate_only=True)
+                                   silhouette=sil_fit, estimate_only=True)
         if _entry(cons, refit.estimate) < _entry(cons, est):
             fit = dataclasses.replace(refit, alternative=est, class_evidence=-fit.class_evidence,
                                       nfev=fit.nfev + refit.nfev)
@@ -350,6 +385,28 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     return SafeFit(shape=shape, estimate=estimate, axes=tuple(axes), fit=fit,
                    max_penetration_m=entered, time_s=time.process_time() - t0,
                    n_hits=int(np.sum(h)), n_misses=int(np.sum(~h)))
+
+
+def _silhouette_rows(sil, rho: float, weight: float):
+    """The silhouette rays as rows of the estimate: (origins, dirs, sigma) with the residual
+    weight x d / sigma = d / (sigma_q sqrt(1 + (n - 1) rho)).
+
+    A silhouette ray's edge lies uniformly in its gap (std sigma_q = gap x range / sqrt(12),
+    independent of the range noise). The n rays of one side of a scan (``border_silhouette``'s side:
+    one grid direction of the gap) bracket one edge, and an edge straight along the grid rows crosses
+    every gap at the same offset: their errors share a correlation rho (1: the edge along the grid,
+    one offset for all). n equicorrelated rows carry the information of n / (1 + (n - 1) rho)
+    independent ones; scaling each row's sigma by sqrt(1 + (n - 1) rho) gives the side that
+    information (generalised least squares with the equicorrelated covariance, to the side's mean).
+    ``weight`` (``FitConfig.silhouette_weight``, which the residual multiplies in) is divided out.
+    """
+    so, sd, _, side, sq = sil
+    if len(so) == 0:
+        return so, sd, sq
+    _, inv, cnt = np.unique(side, return_inverse=True, return_counts=True)
+    n = cnt[inv.reshape(-1)].astype(float)
+    eff = np.maximum(sq, 1e-6) * np.sqrt(1.0 + (n - 1.0) * rho)
+    return so, sd, eff * (weight if weight > 0 else 1.0)
 
 
 class OnlineRayFitter:

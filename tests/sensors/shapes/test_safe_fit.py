@@ -7,7 +7,7 @@ import pytest
 
 from sensors.shapes.fit_config import FitConfig
 from sensors.shapes.rays import RaySet, border_silhouette, ray_penetration_m
-from sensors.shapes.safe_fit import OnlineRayFitter, SafetyConfig, fit_rays
+from sensors.shapes.safe_fit import OnlineRayFitter, SafetyConfig, _silhouette_rows, fit_rays
 from sensors.shapes.scoring import score_shapes
 from sensors.shapes.synthetic import cast_beams
 from uavsim.world.superellipsoid import Superellipsoid
@@ -229,3 +229,88 @@ def test_new_safety_settings_name_the_field_on_bad_input():
         SafetyConfig(min_sin_gap=0.0)
     with pytest.raises(ValueError, match="SafetyConfig.extra_cold_starts"):
         SafetyConfig(extra_cold_starts=4)
+    with pytest.raises(ValueError, match="SafetyConfig.silhouette_correlation"):
+        SafetyConfig(silhouette_correlation=1.5)
+    with pytest.raises(ValueError, match="SafetyConfig.cold_hit_residual"):
+        SafetyConfig(cold_hit_residual="along")
+
+
+def test_silhouette_rows_give_one_edge_the_information_of_one_gap():
+    # four rays bracket one edge (side 0) and one another (side 1), each gap's sigma_q 0.1 m: with the
+    # offsets fully correlated (rho = 1) side 0's rows sum to the information of one gap, 1 / 0.1^2; with
+    # rho = 0 every row keeps its own (the residual is weight x d / sigma: the weight is divided out)
+    o, d = np.zeros((5, 3)), np.tile([1.0, 0.0, 0.0], (5, 1))
+    sil = (o, d, np.full(5, 0.5), np.array([0, 0, 0, 0, 1]), np.full(5, 0.1))
+    for rho, info0 in ((1.0, 100.0), (0.0, 400.0), (0.5, 4.0 / (1.0 + 3.0 * 0.5) * 100.0)):
+        _, _, s = _silhouette_rows(sil, rho, 0.5)
+        w = 0.5 / s  # residual per metre of signed distance
+        assert np.sum(w[:4] ** 2) == pytest.approx(info0)
+        assert w[4] ** 2 == pytest.approx(100.0)  # one ray alone: its own gap
+
+
+def test_border_silhouette_sides_are_the_gaps_grid_directions_without_the_range_floor():
+    truth = _truth(2.0, 2.0, 2.0, p=8.0, r=8.0)
+    origin = np.array([-60.0, 0.0, 100.0])
+    d, r = cast_beams(truth, origin, 200, 0.0, np.random.default_rng(0), "azel", 2.0)
+    rays = RaySet.build(origin, d, r, 200.0)
+    (so, sd, ss, side, sq), _ = border_silhouette(rays, 1.0, with_sides=True)
+    assert np.all(ss == 1.0) and np.all(sq < 0.2)  # floored at the range sigma / the gaps' own
+    # each side is one edge of the square silhouette: its rays share their elevation (the edges above and
+    # below) or their azimuth (the vertical edges); four sides
+    assert len(np.unique(side)) == 4
+    flat, upright = [], []
+    for k in np.unique(side):
+        m = side == k
+        assert np.ptp(sd[m, 2]) < 1e-3 or np.ptp(sd[m, 1]) < 1e-3
+        (flat if np.ptp(sd[m, 2]) < 1e-3 else upright).append(float(np.median(sq[m])))
+    assert len(flat) == 2 and len(upright) == 2
+    # the elevation step is twice the azimuth step: so are the gaps above and below
+    assert np.mean(flat) == pytest.approx(2.0 * np.mean(upright), rel=0.1)
+    (so3, sd3, ss3), _ = border_silhouette(rays, 1.0)
+    assert np.array_equal(ss3, ss) and np.array_equal(sd3, sd)  # without sides: as before
+
+
+def test_side_weighted_silhouette_tightens_the_edges_of_a_noisy_fit():
+    # a 1.2 x 4 x 2 m boxy block seen obliquely from 4 deg above at sigma 0.2 m: the hits' noise is twice the
+    # beam spacing's quantisation, so the edges are known better from where the beams stopped hitting than
+    # from the returns. The silhouette rows weighted by the gap alone (one edge one gap, rho = 1) estimate
+    # the narrow width and the height closer than the rows floored at the range sigma (as before this
+    # change), in the mean over 8 scans, and give a higher IoU.
+    truth = Superellipsoid(0.6, 2.0, 1.0, 6.0, 6.0, 6.0, center_m=(0.0, 0.0, 100.0), yaw_rad=0.5)
+    origin = np.array([-60.0, 0.0, 104.0])
+    cfg = FitConfig(range_sigma_m=0.2)
+    err, iou = {}, {}
+    for rho in (None, 1.0):
+        saf = SafetyConfig(max_semi_axis_m=5.0, silhouette_correlation=rho, cold_hit_residual=None)
+        e, q = [], []
+        for s in range(8):
+            d, r = cast_beams(truth, origin, 200, 0.2, np.random.default_rng(s), "azel", 2.0)
+            est = fit_rays(origin, d, r, 200.0, cfg, saf).estimate
+            e.append([abs(math.log(min(est.a_m, est.b_m) / 0.6)), abs(math.log(est.c_m / 1.0))])
+            q.append(score_shapes(truth, est, 20000, 1).iou)
+        err[rho], iou[rho] = np.mean(e, axis=0), float(np.mean(q))
+    assert np.all(err[1.0] < 0.8 * err[None])
+    assert iou[1.0] > iou[None] + 0.03
+
+
+def test_cold_estimate_is_the_along_beam_fit_unless_the_own_depth_test_finds_the_depth_loose():
+    # two faces seen (depth observed): the cold estimate is the along-beam solve, not the fitter's own pipeline
+    truth = _truth(2.0, 1.5, 2.5, p=3.0, r=5.0, yaw=0.6)
+    origin = np.array([-60.0, -5.0, 104.0])
+    cfg = FitConfig(range_sigma_m=0.2)
+    d, r = cast_beams(truth, origin, 200, 0.2, np.random.default_rng(3), "azel", 1.0)
+    beam = fit_rays(origin, d, r, 200.0, cfg, SafetyConfig(max_semi_axis_m=5.0))
+    own = fit_rays(origin, d, r, 200.0, cfg, SafetyConfig(max_semi_axis_m=5.0, cold_hit_residual=None))
+    same = fit_rays(origin, d, r, 200.0, cfg, SafetyConfig(max_semi_axis_m=5.0, cold_hit_residual="normal"))
+    assert beam.fit.hit_residual == "beam" and not beam.fit.depth_unobserved
+    assert beam.estimate != own.estimate
+    assert same.estimate == own.estimate  # the config's own residual: nothing extra
+    # the issue's narrow boxy face end-on at 0.2 m: the own depth test finds the depth loose, so the
+    # estimate is the own pipeline's (the along-beam solve alone fits it 0.33 m deep: coverage 0.82)
+    truth = _truth(2.55, 0.6, 1.5, p=3.5, r=3.5)
+    origin = np.array([-60.0, 0.0, 101.0])
+    d, r = cast_beams(truth, origin, 200, 0.2, np.random.default_rng(11), "azel", 2.0)
+    beam = fit_rays(origin, d, r, 200.0, cfg, SafetyConfig(max_semi_axis_m=5.0))
+    own = fit_rays(origin, d, r, 200.0, cfg, SafetyConfig(max_semi_axis_m=5.0, cold_hit_residual=None))
+    assert beam.fit.depth_unobserved and beam.estimate == own.estimate
+    assert beam.axes[1].status == "bounded" and beam.axes[1].source == "prior"
