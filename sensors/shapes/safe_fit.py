@@ -267,7 +267,8 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     # a top face seen from a few degrees above: gap / sin(elevation)), up to 1 / min_sin_gap times
     sin_view = np.sqrt(np.maximum(1.0 - ((view / (np.linalg.norm(view) + 1e-12)) @ rot) ** 2, 0.0))
     floor = floor / np.maximum(sin_view, saf.min_sin_gap)
-    add = np.maximum(sizes * np.expm1(z * std_log) + z * cen_std, floor)
+    with np.errstate(over="ignore"):   # an unobservable axis's std_log is huge: inf, and unused (not observed)
+        add = np.maximum(sizes * np.expm1(z * std_log) + z * cen_std, floor)
     grown = sizes + np.where(observed, add, 0.0)
     far = -np.sign(view @ rot)  # per local axis, the side away from the sensor
     far[far == 0] = 1.0
