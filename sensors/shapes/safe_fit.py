@@ -177,6 +177,19 @@ class SafeFit:
     n_misses: int
 
 
+SEEN_FROM_INSIDE_MAX = 0.1  # share of hits an along-beam estimate may see from inside (noise: ~0.1 %)
+
+
+def _seen_from_inside(shape: Superellipsoid, hits: np.ndarray, directions: np.ndarray, sigma_m: float) -> float:
+    """Share of hits whose point 3 sigma [m] back along the beam, towards the sensor, lies inside ``shape``.
+
+    A ray reaches its return before it enters the obstacle, so for a shape that fits the hits on its
+    seen face that point is outside but for the range noise (0.1 % beyond 3 sigma); a shape that holds the
+    hits on its far side has it inside for most of them.
+    """
+    return float(np.mean(shape.contains(hits - 3.0 * sigma_m * directions)))
+
+
 def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig | None = None,
              safety: SafetyConfig | None = None, init: Superellipsoid | None = None, seed: int = 0,
              scan_ids=None, hit_residual: str | None = None, silhouette_cache: dict | None = None) -> SafeFit:
@@ -208,13 +221,17 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     beam = saf.cold_hit_residual
     cold = init is None and hit_residual is None and beam not in (None, cfg.hit_residual)
     fit = fit_superellipsoid(hits, rays.origins[h], cfg, hit_residual=beam if cold else hit_residual, **kw)
-    if cold and not fit.depth_unobserved:
+    if cold:
         # the fitter's own pipeline (FitConfig.hit_residual, the along-beam polish only for an observed
         # depth) is asked too: a depth it finds loose is fitted by it (the along-beam residual's floored step at
         # the rounded edges of a flat face can make a loose depth look observed: a narrow face end-on at
-        # sigma 0.2 m fitted 0.33 m deep); where the two depth tests agree the along-beam fit is kept
+        # sigma 0.2 m fitted 0.33 m deep); where the two depth tests agree the along-beam fit is kept. And an
+        # along-beam fit must see its hits from outside: from a cold start it can settle with the hits on its
+        # far side (a 2 m ball fitted 4 m in front of its own returns), which _seen_from_inside tells.
         own = fit_superellipsoid(hits, rays.origins[h], cfg, **kw)
-        if own.depth_unobserved:
+        if (own.depth_unobserved and not fit.depth_unobserved) or (
+                _seen_from_inside(fit.estimate, hits, rays.directions[h], sigma)
+                > max(SEEN_FROM_INSIDE_MAX, _seen_from_inside(own.estimate, hits, rays.directions[h], sigma))):
             fit = dataclasses.replace(own, nfev=fit.nfev + own.nfev)
     est = fit.estimate
     cons = _Constraints(rays, sigma, saf.miss_tolerance_sigmas * sigma)

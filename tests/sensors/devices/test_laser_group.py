@@ -242,9 +242,10 @@ def test_laser_group_miss_sink_gives_the_misses_cast_and_leaves_the_detections_a
 
     d = scenario_to_dict(load_scenario(SCEN / "standard.toml"))
     ob = d["obstacles"][0]
-    # left: a plate 1.5 m above the laser's line (inside its bounding sphere: cast, and missed); right: a ball
+    # left: a flat ellipsoid 1.5 m above the laser's line (inside its bounding sphere, so cast, and missed; a
+    # static box would be culled as a box, exactly, and never cast); right: a ball
     d["obstacles"] = [{**ob, "name": "plate", "position_m": [-28.0, 20.0, 101.5], "velocity_mps": [0.0, 0.0, 0.0],
-                       "shape": {"kind": "box", "a_m": 4.0, "b_m": 4.0, "c_m": 0.5}},
+                       "shape": {"kind": "ellipsoid", "a_m": 4.0, "b_m": 4.0, "c_m": 0.5}},
                       {**ob, "name": "ball", "position_m": [28.0, 25.0, 100.0], "velocity_mps": [0.0, 0.0, 0.0],
                        "shape": {**ob["shape"], "radius_m": 3.0}}]
     s = scenario_from_dict(d)

@@ -314,3 +314,37 @@ def test_cold_estimate_is_the_along_beam_fit_unless_the_own_depth_test_finds_the
     own = fit_rays(origin, d, r, 200.0, cfg, SafetyConfig(max_semi_axis_m=5.0, cold_hit_residual=None))
     assert beam.fit.depth_unobserved and beam.estimate == own.estimate
     assert beam.axes[1].status == "bounded" and beam.axes[1].source == "prior"
+
+
+def _ball_scans(centre, radius):
+    """Six 1-deg az/el scans of a ball from an aircraft closing on it (the closed loop's rays fitter test)."""
+    az, el = np.radians(np.arange(-6.0, 6.01, 1.0)), np.radians(np.arange(-5.0, 5.01, 1.0))
+    O, D, R, S = [], [], [], []
+    for k, t in enumerate(np.linspace(0.0, 1.0, 6)):
+        o = np.array([0.5 * k, 15.0 * t, 100.0 + 0.2 * k])
+        for a in az:
+            for e in el:
+                u = np.array([math.sin(a) * math.cos(e), math.cos(a) * math.cos(e), math.sin(e)])
+                oc = o - centre
+                b = float(oc @ u)
+                disc = b * b - (float(oc @ oc) - radius * radius)
+                O.append(o), D.append(u), S.append(k)
+                R.append(-b - math.sqrt(disc) if disc >= 0 else math.nan)
+    return np.array(O), np.array(D), np.array(R), np.array(S)
+
+
+def test_a_cold_along_beam_estimate_that_sees_its_hits_from_outside_is_kept():
+    """A 2 m ball scanned six times, one grid per scan: the along-beam estimate sits on the returns (its
+    hits seen from outside, within the guard) and the safe fit holds the ball. The guard's failure case,
+    the same ball with two scans' rays under one scan id (the closed loop's slots), settles 4 m in front
+    of its returns: tests/encounter/test_ray_fitting.py fails without the guard."""
+    import sensors.shapes.safe_fit as sf
+    centre = np.array([0.0, 50.0, 100.0])
+    O, D, R, S = _ball_scans(centre, 2.0)
+    fit = fit_rays(O, D, R, 100.0, FitConfig(range_sigma_m=0.2), scan_ids=S, seed=3)
+    pts = centre + np.random.default_rng(0).uniform(-2.0, 2.0, (20000, 3))
+    pts = pts[np.linalg.norm(pts - centre, axis=1) <= 2.0]
+    hits = ~np.isnan(R)
+    inside = sf._seen_from_inside(fit.estimate, O[hits] + D[hits] * R[hits, None], D[hits], 0.2)
+    assert float(np.mean(fit.shape.contains(pts))) >= 0.95 and inside <= sf.SEEN_FROM_INSIDE_MAX
+    assert np.linalg.norm(np.asarray(fit.estimate.center_m) - centre) < 0.1
