@@ -108,25 +108,9 @@ class ZonePolicy:
         v_own = v_own_mps if type(v_own_mps) is np.ndarray else np.asarray(v_own_mps, dtype=float)
         v_obs = v_obs_mps if type(v_obs_mps) is np.ndarray else np.asarray(v_obs_mps, dtype=float)
         if v_own.shape == (3,) and v_obs.shape == (3,):
-            ax, ay, az = v_own.tolist()
-            bx, by, bz = v_obs.tolist()
-            # finite sum: every component finite (a huge finite one takes the checked path)
-            if math.isfinite(ax + ay + az + bx + by + bz):
-                dx, dy, dz = ax - bx, ay - by, az - bz
-                rc = b + self.own_radius_m
-                mm, m = self.min_margin_m, math.sqrt(dx * dx + dy * dy + dz * dz) * self.reaction_time_s
-                rs = rc + (m if m > mm else mm)  # max(mm, m)
-                v = math.sqrt(ax * ax + ay * ay + az * az)
-                if v == 0.0:
-                    ra = rs + max(rs, 1e-3)
-                else:
-                    phi = math.radians(self.bank_max_deg)
-                    r = v * v / (G_MPS2 * math.tan(phi))
-                    c = 1.0 - rs / r
-                    t_turn = (r / v) * math.acos(c if c > -1.0 else -1.0)  # max(-1, c)
-                    ra = rs + self.lead_factor * v * (phi / math.radians(self.roll_rate_limit_degps) + t_turn)
-                if math.isfinite(ra) and ra > rs:  # rc, rs finite too: ra sums them
-                    return SafetyZones._trusted(rc, rs, ra, float(self.detection_radius_m))
+            z = self._zones_xyz(b, *v_own.tolist(), *v_obs.tolist())
+            if z is not None:
+                return z
         v_own, v_obs = np.asarray(v_own, dtype=float), np.asarray(v_obs, dtype=float)
         if not (np.isfinite(v_own).all() and np.isfinite(v_obs).all()):
             raise ValueError(f"ZonePolicy.zones: v_own_mps = {v_own_mps!r}, v_obs_mps = {v_obs_mps!r}: must be finite")
@@ -135,6 +119,35 @@ class ZonePolicy:
         ra = action_radius(rs, float(np.linalg.norm(v_own)), math.radians(self.bank_max_deg),
                            math.radians(self.roll_rate_limit_degps), self.lead_factor)
         return SafetyZones(rc, rs, ra, self.detection_radius_m)
+
+    def zones_xyz(self, bounding_radius_m: float, ax: float, ay: float, az: float,
+                  bx: float, by: float, bz: float) -> SafetyZones:
+        """``zones(bounding_radius_m, (ax, ay, az), (bx, by, bz))`` for velocities given as floats [m/s]."""
+        b = finite_number("ZonePolicy.zones", "bounding_radius_m", bounding_radius_m, minimum=0.0)
+        z = self._zones_xyz(b, ax, ay, az, bx, by, bz)
+        return z if z is not None else self.zones(b, [ax, ay, az], [bx, by, bz])
+
+    def _zones_xyz(self, b: float, ax: float, ay: float, az: float, bx: float, by: float,
+                   bz: float) -> SafetyZones | None:
+        """The plain-float arithmetic of ``zones`` (b checked); None where the checked path must decide."""
+        # finite sum: every component finite (a huge finite one takes the checked path)
+        if math.isfinite(ax + ay + az + bx + by + bz):
+            dx, dy, dz = ax - bx, ay - by, az - bz
+            rc = b + self.own_radius_m
+            mm, m = self.min_margin_m, math.sqrt(dx * dx + dy * dy + dz * dz) * self.reaction_time_s
+            rs = rc + (m if m > mm else mm)  # max(mm, m)
+            v = math.sqrt(ax * ax + ay * ay + az * az)
+            if v == 0.0:
+                ra = rs + max(rs, 1e-3)
+            else:
+                phi = math.radians(self.bank_max_deg)
+                r = v * v / (G_MPS2 * math.tan(phi))
+                c = 1.0 - rs / r
+                t_turn = (r / v) * math.acos(c if c > -1.0 else -1.0)  # max(-1, c)
+                ra = rs + self.lead_factor * v * (phi / math.radians(self.roll_rate_limit_degps) + t_turn)
+            if math.isfinite(ra) and ra > rs:  # rc, rs finite too: ra sums them
+                return SafetyZones._trusted(rc, rs, ra, float(self.detection_radius_m))
+        return None
 
 
 def collision_radius(bounding_radius_m: float, own_radius_m: float) -> float:

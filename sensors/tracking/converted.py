@@ -87,9 +87,7 @@ from sensors.tracking.conversion_math import standard as standard
 from sensors.tracking.conversion_math import unbiased_cov_given_truth as unbiased_cov_given_truth
 from sensors.tracking.conversion_math import unbiased_mo as unbiased_mo
 from sensors.tracking.conversion_math import unbiased_point as unbiased_point
-from sensors.tracking.kernels import c64
-from sensors.tracking.kernels import los_update as kernels_los_update
-from sensors.tracking.kernels import mo1998_world as kernels_mo1998_world
+from sensors.tracking.kernels import c64, los_update_into, mo1998_world_into
 from sensors.tracking.validation import check_finite, check_positive, check_spd, check_time_step
 
 
@@ -265,8 +263,10 @@ class ConvertedMeasurementFilter:
 
     def _update_los(self, det: Detection, sr: float, sa: float, se: float) -> None:
         """LOS_EKF update with a SPHERICAL detection already validated (its sigmas sr [m], sa, se [rad])."""
-        self.x, self.P = kernels_los_update(  # los_ekf.los_update of one track
-            self.x, self.P, c64(det.value), sr, sa, se, c64(det.sensor_position_m), c64(det.sensor_rotation)
+        x, P = self.x, self.P
+        self.x, self.P = xn, Pn = np.empty(6), np.empty((6, 6))
+        los_update_into(  # los_ekf.los_update of one track
+            x, P, c64(det.value), sr, sa, se, c64(det.sensor_position_m), c64(det.sensor_rotation), xn, Pn
         )
         self._cache = None
 
@@ -325,7 +325,8 @@ def world_mo1998_sigmas(det: Detection) -> tuple[np.ndarray, np.ndarray, tuple[f
         raise ValueError(f"world_conversion.detection.value[0] (range) = {r!r}: must be > 0 m")
     cov = check_spd("world_conversion", "detection.covariance", det.covariance, 3)
     sr, sa, se = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1]), math.sqrt(cov[2, 2])
-    z, R = kernels_mo1998_world(r, az, el, sr, sa, se, c64(det.sensor_position_m), c64(det.sensor_rotation))
+    z, R = np.empty(3), np.empty((3, 3))
+    mo1998_world_into(r, az, el, sr, sa, se, c64(det.sensor_position_m), c64(det.sensor_rotation), z, R)
     return z, R, (sr, sa, se)
 
 

@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 
 from sensors.detection import Detection, Frame
-from sensors.tracking.kernels import c64, cv_predict, cv_predict_many
+from sensors.tracking.kernels import c64, cv_predict_into, cv_predict_many
 from sensors.tracking.validation import check_finite, check_positive, check_spd, check_time_step
 
 _I3 = np.eye(3)
@@ -87,7 +87,9 @@ def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q_psd: float) -> tuple[np
     algebra written by blocks); a stack takes ``F P F^T + Q`` with arrays.
     """
     if x.ndim == 1 and P.ndim == 2:
-        return cv_predict(c64(x), c64(P), float(dt_s), float(q_psd))
+        xn, Pn = _empty(6), _empty((6, 6))
+        cv_predict_into(c64(x), c64(P), float(dt_s), float(q_psd), xn, Pn)
+        return xn, Pn
     F = transition(dt_s)
     return x @ F.T, F @ P @ F.T + process_noise(dt_s, q_psd)
 
@@ -204,6 +206,7 @@ class CVKalmanFilter:
             self.x, self.P, _, _ = update_position(self.x, self.P, z, R)
 
 
+_empty = np.empty
 _STACK_FROM = 8  # tracks from which batch_predict stacks them (on the 2-core test machine: 10 tracks 13.4 us stacked vs 14.5 one by one, 6 tracks 9.6 vs 8.0)
 
 
@@ -233,7 +236,11 @@ def batch_predict(filters: list, t_s: float) -> None:
             check_time_step(type(f).__name__, dt)  # raises
         if dt > 0.0:
             x, P = f.x, f.P
-            f.x, f.P = cv_predict(x, P, dt, f.q_psd) if x.ndim == 1 else predict(x, P, dt, f.q_psd)
+            if x.ndim == 1:   # cv_predict (into new arrays)
+                f.x, f.P = xn, Pn = _empty(6), _empty((6, 6))
+                cv_predict_into(x, P, dt, f.q_psd, xn, Pn)
+            else:
+                f.x, f.P = predict(x, P, dt, f.q_psd)
             if hasattr(f, "_cache"):
                 f._cache = None
         f.t_s = t_s

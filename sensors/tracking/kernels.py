@@ -5,6 +5,8 @@ broadcasting numpy elsewhere; tests/test_tracking_kernels.py checks each
 against its reference to ~1e-12:
 
 - ``cv_predict``: kalman.predict (F P F^T + Q, eqs 4.4-4.5 in 3-D);
+- ``cv_predict_into``, ``los_update_into``, ``mo1998_world_into``: the same kernels writing into
+  arrays the caller made (cheaper from Python than returned arrays);
 - ``los_update``: los_ekf.angle_update then los_ekf.range_update;
 - ``mo1998_world``: converted.mo1998 rotated to the world (world_conversion);
 - ``gate_d2``: nu^T (P_pp + R)^-1 nu of a Cartesian position measurement;
@@ -42,6 +44,14 @@ def cv_predict(x, P, dt, q):
     """(x (6,), P (6, 6)) predicted over dt [s] with white-noise-acceleration PSD q [m^2/s^3]."""
     xn = np.empty(6)
     Pn = np.empty((6, 6))
+    cv_predict_into(x, P, dt, q, xn, Pn)
+    return xn, Pn
+
+
+@numba.njit(cache=True)
+def cv_predict_into(x, P, dt, q, xn, Pn):
+    """``cv_predict`` written into xn (6,) and Pn (6, 6) (new arrays, no alias of x or P): the callers
+    from Python make them, as numba's boxing of each returned array costs ~0.7 us."""
     dt2 = dt * dt
     for i in range(3):
         xn[i] = x[i] + dt * x[i + 3]
@@ -57,7 +67,6 @@ def cv_predict(x, P, dt, q):
         Pn[i, i + 3] += q * dt2 / 2.0
         Pn[i + 3, i] += q * dt2 / 2.0
         Pn[i + 3, i + 3] += q * dt
-    return xn, Pn
 
 
 @numba.njit(cache=True)
@@ -76,6 +85,15 @@ def los_update(x, P, z, sr, sa, se, pos, rot):
     x (6,), P (6, 6) [m, m/s]; z = (r [m], az, el [rad]), (sr [m], sa, se [rad]) their sigmas;
     pos (3,) [m] and rot (3, 3) the world-from-sensor pose. Returns (x+, P+).
     """
+    xn = np.empty(6)
+    Pn = np.empty((6, 6))
+    los_update_into(x, P, z, sr, sa, se, pos, rot, xn, Pn)
+    return xn, Pn
+
+
+@numba.njit(cache=True)
+def los_update_into(x, P, z, sr, sa, se, pos, rot, xn, Pn):
+    """``los_update`` written into xn (6,) and Pn (6, 6) (new arrays, no alias of the inputs)."""
     # Angles: EKF update with the (az, el) rows.
     d0, d1, d2 = x[0] - pos[0], x[1] - pos[1], x[2] - pos[2]
     xs = rot[0, 0] * d0 + rot[1, 0] * d1 + rot[2, 0] * d2
@@ -104,13 +122,11 @@ def los_update(x, P, z, sr, sa, se, pos, rot):
     s11 = Hp[1, 0] * PHt[0, 1] + Hp[1, 1] * PHt[1, 1] + Hp[1, 2] * PHt[2, 1] + se * se
     det = s00 * s11 - s01 * s10
     i00, i01, i10, i11 = s11 / det, -s01 / det, -s10 / det, s00 / det
-    xn = np.empty(6)
     K = np.empty((6, 2))
     for i in range(6):
         K[i, 0] = PHt[i, 0] * i00 + PHt[i, 1] * i10
         K[i, 1] = PHt[i, 0] * i01 + PHt[i, 1] * i11
         xn[i] = x[i] + (K[i, 0] * nu_a + K[i, 1] * nu_e)
-    Pn = np.empty((6, 6))
     for i in range(6):
         for j in range(6):
             Pn[i, j] = P[i, j] - (K[i, 0] * PHt[j, 0] + K[i, 1] * PHt[j, 1])
@@ -145,7 +161,6 @@ def los_update(x, P, z, sr, sa, se, pos, rot):
         for j in range(6):
             Pn[i, j] = Pn[i, j] - Kp[i] * PH[j] - PH[i] * Kp[j] + S * Kp[i] * Kp[j]
     _symmetrise(Pn)
-    return xn, Pn
 
 
 @numba.njit(cache=True)
@@ -159,6 +174,15 @@ def _moments(R2, A1c, A1s, A2c, A2s, E2c, E2s):
 @numba.njit(cache=True)
 def mo1998_world(r, az, el, sr, sa, se, pos, rot):
     """Mo 1998 converted point and covariance (converted.mo1998) rotated to the world: (z (3,) [m], R (3, 3) [m^2])."""
+    z = np.empty(3)
+    R = np.empty((3, 3))
+    mo1998_world_into(r, az, el, sr, sa, se, pos, rot, z, R)
+    return z, R
+
+
+@numba.njit(cache=True)
+def mo1998_world_into(r, az, el, sr, sa, se, pos, rot, z, R):
+    """``mo1998_world`` written into z (3,) and R (3, 3) (new arrays)."""
     la, le = math.exp(-0.5 * sa * sa), math.exp(-0.5 * se * se)
     sxy, sz = 1.0 / (la * le), 1.0 / le
     ca, s_a, ce, s_e = math.cos(az), math.sin(az), math.cos(el), math.sin(el)
@@ -178,19 +202,16 @@ def mo1998_world(r, az, el, sr, sa, se, pos, rot):
     Rs[0, 1] = Rs[1, 0] = sxy * sxy * m[3] - p[3]
     Rs[0, 2] = Rs[2, 0] = sxy * sz * m[4] - p[4]
     Rs[1, 2] = Rs[2, 1] = sxy * sz * m[5] - p[5]
-    z = np.empty(3)
     for i in range(3):
         z[i] = pos[i] + (rot[i, 0] * zs[0] + rot[i, 1] * zs[1] + rot[i, 2] * zs[2])
     T = np.empty((3, 3))  # rot Rs
     for i in range(3):
         for j in range(3):
             T[i, j] = rot[i, 0] * Rs[0, j] + rot[i, 1] * Rs[1, j] + rot[i, 2] * Rs[2, j]
-    R = np.empty((3, 3))  # rot Rs rot^T, symmetric by construction
-    for i in range(3):
+    for i in range(3):  # R = rot Rs rot^T, symmetric by construction
         for j in range(i, 3):
             R[i, j] = T[i, 0] * rot[j, 0] + T[i, 1] * rot[j, 1] + T[i, 2] * rot[j, 2]
             R[j, i] = R[i, j]
-    return z, R
 
 
 @numba.njit(cache=True)
@@ -338,7 +359,17 @@ def _probe():
             m, R, k.gate_d2(m, R, x, P), k.spd_ok(P), k.spd_ok(-P),
             k.cv_predict_many(np.stack([x, x]), np.stack([P, P]), np.array([0.011, 0.0]), np.array([2.0, 1.0])),
             k.separate_pairs(np.array([[1.0, 9.0], [9.0, 2.0]]), 3.0), k.separate_pairs(np.array([[1.0, 2.0]]), 3.0),
-            k.radar_gate(z[None, :], cov, np.array([[1.0, 2.0, 3.0]]), rot[None, :, :], x[None, :], P[None, :, :]))
+            k.radar_gate(z[None, :], cov, np.array([[1.0, 2.0, 3.0]]), rot[None, :, :], x[None, :], P[None, :, :]),
+            _into(k.cv_predict_into, (x, P, 0.013, 2.0), (6,)),
+            _into(k.los_update_into, (x, P, z, 0.07, 2e-3, 3e-3, np.array([1.0, 2.0, 3.0]), rot), (6,)),
+            _into(k.mo1998_world_into, (53.0, 0.07, -0.04, 0.07, 2e-3, 3e-3, np.zeros(3), rot), (3,)))
+
+
+def _into(kernel, args, n):
+    """An ``*_into`` kernel's outputs (a vector of shape n and its square matrix) on ``args``."""
+    v, m = np.empty(n), np.empty(n + n)
+    kernel(*args, v, m)
+    return v, m
 
 
 FAST = fastpath.kernel_family("tracking", "the tracker's predict, LOS-EKF update, conversion, gate and SPD kernels",

@@ -428,16 +428,21 @@ class TrackManager:
         t = max(self.t_s, f.t_s)
         if t > f.t_s and isinstance(f, _CARTESIAN):
             x, P = kalman.predict(f.x, f.P, t - f.t_s, f.q_psd)
+            if x.dtype == np.float64 and P.dtype == np.float64:   # new arrays, the track's own: no copy
+                return self._track(e, x, P, t)
         elif t > f.t_s:
             g = copy.deepcopy(f)
             g.predict(t)
             x, P = g.x, g.P
         else:
             x, P = f.x, f.P
+        return self._track(e, np.array(x, dtype=float), np.array(P, dtype=float), t)
+
+    def _track(self, e: _Entry, x: np.ndarray, P: np.ndarray, t: float) -> Track:
         return Track(
             track_id=e.track_id,
-            state=np.array(x, dtype=float),
-            covariance=np.array(P, dtype=float),
+            state=x,
+            covariance=P,
             t_s=float(t),
             t_last_update_s=e.t_last_update_s,
             n_updates=e.n_updates,

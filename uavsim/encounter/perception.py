@@ -70,14 +70,39 @@ def _moving_set(tracks, fits: dict[int, Any], prior_radius_m: float, policy: Zon
     """``track_obstacles`` without covariances: the same arithmetic per track, the set built from
     rows of floats (``ObstacleSet.from_moving``) instead of one checked ObstacleState per track."""
     ids, P, W, Z = [], [], [], []
+    zones_xyz = getattr(policy, "zones_xyz", None)
+    own = (v_own.tolist() if zones_xyz is not None and type(v_own) is np.ndarray and v_own.shape == (3,)
+           and v_own.dtype == np.float64 else None)
+    tf = float(t_s)
     for tr in tracks:
-        v = tr.velocity_mps
-        centre, radius, fitted = _centre_radius(tr, fits, prior_radius_m, t_s)
-        c, w = centre.tolist(), v.tolist()
+        st = tr.state
+        if own is not None and type(st) is np.ndarray and st.shape == (6,) and st.dtype == np.float64:
+            # the same arithmetic in floats (element by element, as numpy's): centre + v dt
+            x, y, z, wx, wy, wz = st.tolist()
+            fit = fits.get(tr.track_id)
+            cm = None if fit is None else fit.center_m
+            if fit is None:
+                dt = tf - float(tr.t_s)
+                c, radius, fitted = [x + wx * dt, y + wy * dt, z + wz * dt], prior_radius_m, False
+            elif type(cm) is np.ndarray and cm.shape == (3,) and cm.dtype == np.float64:
+                dt = tf - float(fit.t_ref_s)
+                cx, cy, cz = cm.tolist()
+                c, radius, fitted = [cx + wx * dt, cy + wy * dt, cz + wz * dt], \
+                    max(fit.bounding_radius_m, prior_radius_m), True
+            else:
+                centre, radius, fitted = _centre_radius(tr, fits, prior_radius_m, t_s)
+                c = centre.tolist()
+            w = [wx, wy, wz]
+            zones = zones_xyz(radius, own[0], own[1], own[2], wx, wy, wz)
+        else:
+            v = tr.velocity_mps
+            centre, radius, fitted = _centre_radius(tr, fits, prior_radius_m, t_s)
+            c, w = centre.tolist(), v.tolist()
+            zones = policy.zones(radius, v_own, v)
         ids.append(tr.track_id)
         P.append(c)
         W.append(w)
-        Z.append(policy.zones(radius, v_own, v))
+        Z.append(zones)
         if rows is not None:
             rows.append(_log_row(t_s, tr, c, w, radius, fitted))
     return ObstacleSet.from_moving(ids, P, W, Z)

@@ -185,3 +185,35 @@ def test_warm_up_loads_every_kernel_with_the_hot_path_types():
     kernels.warm_up()
     for k in (kernels.cv_predict, kernels.los_update, kernels.mo1998_world, kernels.gate_d2, kernels.spd_ok):
         assert len(k.signatures) >= 1
+
+
+def test_into_kernels_write_what_the_returning_kernels_return_byte_for_byte():
+    """cv_predict_into, los_update_into and mo1998_world_into (what kalman.predict, batch_predict,
+    the LOS-EKF update and world_mo1998 call from Python) == cv_predict, los_update, mo1998_world:
+    the same bytes, the inputs untouched, and the Python entries give those bytes."""
+    rng = np.random.default_rng(11)
+    for k in range(300):
+        rot = Rotation.random(random_state=k).as_matrix()
+        pos = rng.standard_normal(3) * 20
+        x = np.concatenate([pos + rot @ np.array([rng.uniform(10, 150), rng.uniform(-20, 20), rng.uniform(-10, 10)]),
+                            rng.standard_normal(3) * 10])
+        P = _spd(rng, 6, 10.0 ** rng.uniform(-2, 2))
+        x0, P0 = x.copy(), P.copy()
+        dt, q = float(rng.uniform(1e-4, 0.5)), float(rng.uniform(0.01, 3))
+        sig = np.array([rng.uniform(0.02, 1.0), rng.uniform(1e-3, 0.05), rng.uniform(1e-3, 0.05)])
+        z = np.array([rng.uniform(5, 300), rng.uniform(-3, 3), rng.uniform(-1.4, 1.4)])
+        for into, ret, args, n in ((kernels.cv_predict_into, kernels.cv_predict, (x, P, dt, q), 6),
+                                   (kernels.los_update_into, kernels.los_update, (x, P, z, *sig, pos, rot), 6),
+                                   (kernels.mo1998_world_into, kernels.mo1998_world, (*z, *sig, pos, rot), 3)):
+            v, m = np.full(n, np.nan), np.full((n, n), np.nan)
+            into(*args, v, m)
+            rv, rm = ret(*args)
+            assert v.tobytes() == rv.tobytes() and m.tobytes() == rm.tobytes()
+        assert x.tobytes() == x0.tobytes() and P.tobytes() == P0.tobytes()
+        xp, Pp = kalman.predict(x, P, dt, q)
+        rv, rm = kernels.cv_predict(x, P, dt, q)
+        assert xp.tobytes() == rv.tobytes() and Pp.tobytes() == rm.tobytes()
+        f = kalman.CVKalmanFilter(q_psd=q)
+        f.x, f.P, f.t_s = x.copy(), P.copy(), 0.0
+        kalman.batch_predict([f], dt)
+        assert f.x.tobytes() == rv.tobytes() and f.P.tobytes() == rm.tobytes()
