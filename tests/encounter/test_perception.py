@@ -120,3 +120,39 @@ def test_moving_set_is_the_set_of_checked_states():
         ObstacleSet.from_moving(ids, bad, W.tolist(), Z)
     with pytest.raises(ValueError, match="unique"):
         ObstacleSet.from_moving([3, 3, 11], P.tolist(), W.tolist(), Z)
+
+
+def test_moving_set_floats_equal_the_array_arithmetic_byte_for_byte():
+    """The planning hook's float rows (centre + v dt, ZonePolicy.zones_xyz) == the arrays of
+    track_obstacles' checked path (_centre_radius, ZonePolicy.zones), with and without a fit;
+    zones_xyz falls back to zones' checks (a non-finite velocity raises as there)."""
+    from types import SimpleNamespace
+
+    from planners.zones import ZonePolicy
+    from sensors.tracking.track import Track
+    from uavsim.encounter.perception import _centre_radius, track_obstacles
+
+    rng = np.random.default_rng(9)
+    pol = ZonePolicy()
+    for k in range(200):
+        tracks = [Track(i, rng.normal(size=6) * np.array([80, 80, 30, 15, 15, 3]), np.eye(6), float(rng.uniform(0, 5)),
+                        0.0, 3, 1.0, False) for i in range(4)]
+        fits = {1: SimpleNamespace(center_m=rng.normal(size=3) * 40, t_ref_s=float(rng.uniform(0, 5)),
+                                   bounding_radius_m=float(rng.uniform(0.1, 9.0)))}
+        t_s, v_own = float(rng.uniform(5, 9)), rng.normal(size=3) * 20 * (k % 7 != 0)
+        rows: list = []
+        fast = track_obstacles(tracks, fits, 2.5, pol, t_s, v_own, rows)
+        lists = fast.lists()
+        for n, tr in enumerate(tracks):
+            centre, radius, fitted = _centre_radius(tr, fits, 2.5, t_s)
+            z = pol.zones(radius, v_own, tr.velocity_mps)
+            assert lists[1][n] == centre.tolist() and lists[2][n] == tr.velocity_mps.tolist()
+            assert (lists[3][n], lists[4][n], lists[5][n], lists[6][n]) == (
+                z.collision_radius_m, z.safety_radius_m, z.action_radius_m, z.detection_radius_m)
+            assert rows[n][9] is fitted and rows[n][8] == radius
+        a, b = v_own.tolist(), tracks[0].velocity_mps.tolist()
+        assert pol.zones_xyz(1.5, *a, *b) == pol.zones(1.5, v_own, tracks[0].velocity_mps)
+    with pytest.raises(ValueError, match="finite"):
+        pol.zones_xyz(1.0, 0.0, 20.0, 0.0, float("nan"), 0.0, 0.0)
+    with pytest.raises(ValueError, match="bounding_radius_m"):
+        pol.zones_xyz(-1.0, 0.0, 20.0, 0.0, 1.0, 0.0, 0.0)
