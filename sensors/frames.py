@@ -185,4 +185,9 @@ def detection_point_world(detection) -> np.ndarray:
     else:
         raise ValueError(f"detection_point_world frame = {f!r}: must be SPHERICAL, SENSOR, WORLD or WORLD_STATE "
                          "(BODY needs the body pose, IMAGE has no range)")
-    return detection.sensor_position_m + detection.sensor_rotation @ local
+    R = detection.sensor_rotation
+    if type(R) is np.ndarray and R.dtype == np.float64 and R.shape == (3, 3) and R.flags.c_contiguous:
+        # ndarray.dot: the same BLAS product as ``@`` for a (3, 3) float64 matrix and a 3-vector (tested
+        # byte for byte), without matmul's ufunc overhead (~1.5 us)
+        return detection.sensor_position_m + R.dot(local)
+    return detection.sensor_position_m + R @ local

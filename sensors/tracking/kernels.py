@@ -31,9 +31,15 @@ import numpy as np
 
 from uavsim import fastpath
 
+_F64, _NDARRAY = np.dtype(np.float64), np.ndarray
+
 
 def c64(a) -> np.ndarray:
     """``a`` itself if it is a C-contiguous writable float64 array, else a copy that is."""
+    if type(a) is _NDARRAY and a.dtype is _F64:   # the common case, one flags object
+        fl = a.flags
+        if fl.c_contiguous and fl.writeable:
+            return a
     if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
         return a
     return np.array(a, dtype=np.float64, order="C")

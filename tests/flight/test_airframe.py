@@ -126,3 +126,22 @@ def test_other_scenario_fields():
         FlightScenario(commands=((2.0, c), (1.0, c)))
     with pytest.raises(ValueError, match=r"FlightScenario\.seed = -1"):
         FlightScenario(seed=-1)
+
+
+def test_load_airframe_keeps_a_parsed_file_and_the_airspeed_band(tmp_path, doc):
+    """The same file's text gives the same (frozen) Airframe; an edited file is parsed again; the cached
+    flyable band is the one a fresh airframe computes, per bank limit."""
+    p = tmp_path / "coefficients.json"
+    p.write_text(json.dumps(doc))
+    a, b = load_airframe(path=p), load_airframe(path=p)
+    assert a is b and a == airframe_from_dict(doc, source_path=str(p))
+    d2 = copy.deepcopy(doc)
+    d2["mass_kg"] = 4.5
+    p.write_text(json.dumps(d2))
+    c = load_airframe(path=p)
+    assert c is not a and c.mass_kg == 4.5
+    for bank in (30.0, 45.0):
+        fresh = airframe_from_dict(doc, source_path=str(p))
+        band = flyable_airspeed_band(a, math.radians(bank))
+        assert flyable_airspeed_band(a, math.radians(bank)) == band == flyable_airspeed_band(fresh, math.radians(bank))
+    assert flyable_airspeed_band(a, math.radians(30.0)) != flyable_airspeed_band(a, math.radians(45.0))

@@ -274,11 +274,21 @@ def load_airframe(name: str = "aerosonde4", path: str | Path | None = None) -> A
             raise ValueError(f"Airframe.name = {name!r}: unknown airframe, allowed: {known}")
         path = models_dir() / "aircraft" / name / "coefficients.json"
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"Airframe file {str(path)!r} = malformed JSON ({exc}): must be a valid JSON object") from exc
-    return airframe_from_dict(doc, source_path=str(path))
+    text = path.read_text()
+    key = (str(path), text)
+    af = _LOADED.get(key)   # (an Airframe is frozen: the same file's text gives the same object)
+    if af is None:
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"Airframe file {str(path)!r} = malformed JSON ({exc}): must be a valid JSON object") from exc
+        af = airframe_from_dict(doc, source_path=str(path))
+        if len(_LOADED) < 32:
+            _LOADED[key] = af
+    return af
+
+
+_LOADED: dict[tuple[str, str], Airframe] = {}   # load_airframe's parsed files, by (path, text)
 
 
 def airframe_xml_path(name: str) -> Path:

@@ -129,7 +129,12 @@ class AutopilotConfig:
 
 
 def flyable_airspeed_band(airframe: Airframe, bank_max_rad: float) -> tuple[float, float]:
-    """(lowest, highest) airspeed [m/s]: stall at the bank limit's load factor; full-throttle level speed."""
+    """(lowest, highest) airspeed [m/s]: stall at the bank limit's load factor; full-throttle level speed
+    (kept in the airframe's cache: every scenario check asks again)."""
+    cache = getattr(airframe, "_cache", None)
+    key = ("flyable_airspeed_band", float(bank_max_rad))
+    if cache is not None and key in cache:
+        return cache[key]
     lo = airframe.stall_speed_mps(1.0 / math.cos(bank_max_rad))
     a, b = lo, 80.0
     for _ in range(60):
@@ -138,6 +143,8 @@ def flyable_airspeed_band(airframe: Airframe, bank_max_rad: float) -> tuple[floa
             a = mid
         else:
             b = mid
+    if cache is not None:
+        cache[key] = (lo, a)
     return lo, a
 
 

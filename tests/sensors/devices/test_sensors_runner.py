@@ -96,3 +96,22 @@ def test_thesis_lidar_per_physics_step_on_the_runner():
         assert abs(_point(d)[1] - 59.0) < 1e-6   # every hit on the wall face, from its own pose
     ys = np.array([d.sensor_position_m[1] for d in got])
     assert ys.max() - ys.min() > 2.0            # the aircraft moved during the scan
+
+
+def test_detection_point_world_equals_p_plus_r_at_local_byte_for_byte():
+    """detection_point_world's ndarray.dot (C-contiguous float64 rotations, as the radar's poses) ==
+    p + R @ local (matmul, the reference) byte for byte; other rotations take ``@`` itself."""
+    from sensors.detection import Frame, fast_detection
+
+    rng = np.random.default_rng(21)
+    cov = np.diag([0.1, 1e-4, 1e-4])
+    for k in range(3000):
+        out = rng.standard_normal(12) * 10.0 ** rng.uniform(-2, 3)
+        p, R = out[:3], out[3:].reshape(3, 3)   # the compiled pose's layout (views of one buffer)
+        if k % 3 == 1:
+            R = np.ascontiguousarray(R.T).T     # F-ordered: the fallback
+        r, az, el = float(rng.uniform(0.5, 400)), float(rng.uniform(-3.1, 3.1)), float(rng.uniform(-1.5, 1.5))
+        d = fast_detection(0.1, "radar", Frame.SPHERICAL, np.array([r, az, el]), cov, p, R)
+        ce = math.cos(el)
+        ref = p + R @ np.array([r * ce * math.cos(az), r * ce * math.sin(az), r * math.sin(el)])
+        assert detection_point_world(d).tobytes() == ref.tobytes()
