@@ -132,21 +132,27 @@ class ZonePolicy:
         """The plain-float arithmetic of ``zones`` (b checked); None where the checked path must decide."""
         # finite sum: every component finite (a huge finite one takes the checked path)
         if math.isfinite(ax + ay + az + bx + by + bz):
+            k = self.__dict__.get("_constants")
+            if k is None:   # the fields' derived constants, the same floats each call computed
+                phi = math.radians(self.bank_max_deg)
+                k = self.__dict__["_constants"] = (
+                    self.own_radius_m, self.min_margin_m, self.reaction_time_s, G_MPS2 * math.tan(phi),
+                    phi / math.radians(self.roll_rate_limit_degps), self.lead_factor, float(self.detection_radius_m))
+            own_r, mm, t_react, g_tan, t_roll, lead, r_det = k
             dx, dy, dz = ax - bx, ay - by, az - bz
-            rc = b + self.own_radius_m
-            mm, m = self.min_margin_m, math.sqrt(dx * dx + dy * dy + dz * dz) * self.reaction_time_s
+            rc = b + own_r
+            m = math.sqrt(dx * dx + dy * dy + dz * dz) * t_react
             rs = rc + (m if m > mm else mm)  # max(mm, m)
             v = math.sqrt(ax * ax + ay * ay + az * az)
             if v == 0.0:
                 ra = rs + max(rs, 1e-3)
             else:
-                phi = math.radians(self.bank_max_deg)
-                r = v * v / (G_MPS2 * math.tan(phi))
+                r = v * v / g_tan
                 c = 1.0 - rs / r
                 t_turn = (r / v) * math.acos(c if c > -1.0 else -1.0)  # max(-1, c)
-                ra = rs + self.lead_factor * v * (phi / math.radians(self.roll_rate_limit_degps) + t_turn)
+                ra = rs + lead * v * (t_roll + t_turn)
             if math.isfinite(ra) and ra > rs:  # rc, rs finite too: ra sums them
-                return SafetyZones._trusted(rc, rs, ra, float(self.detection_radius_m))
+                return SafetyZones._trusted(rc, rs, ra, r_det)
         return None
 
 

@@ -305,10 +305,8 @@ class SensorHook:
             out = np.empty(12)
             k = self._pose_k
             if sensor_pose(t_s, t0, t1, qa, qb, k[0], k[1], k[2], k[3], out) == 0:
-                pose = object.__new__(SensorPose)
-                object.__setattr__(pose, "position_m", out[:3])
-                object.__setattr__(pose, "rotation", out[3:].reshape(3, 3))
-                object.__setattr__(pose, "velocity_mps", _ZERO3)
+                pose = object.__new__(SensorPose)   # (its fields in __dict__ at once, as __init__ would store)
+                pose.__dict__.update(position_m=out[:3], rotation=out[3:].reshape(3, 3), velocity_mps=_ZERO3)
                 return pose
         return self._pose_from_floats_at(t_s, runner)   # (outside the step: pose_floats_at raises)
 

@@ -439,7 +439,10 @@ class TrackManager:
         return self._track(e, np.array(x, dtype=float), np.array(P, dtype=float), t)
 
     def _track(self, e: _Entry, x: np.ndarray, P: np.ndarray, t: float) -> Track:
-        return Track(
+        """Track(...) of these fields, its ``__dict__`` filled at once (a frozen dataclass without
+        ``__post_init__``: what its ``__init__`` stores, without one ``object.__setattr__`` per field)."""
+        tr = object.__new__(Track)
+        tr.__dict__.update(
             track_id=e.track_id,
             state=x,
             covariance=P,
@@ -450,6 +453,7 @@ class TrackManager:
             coasting=e.coasting or t - e.t_last_update_s > self.coast_after_s,
             confirmed=e.confirmed,
         )
+        return tr
 
     @property
     def tracks(self) -> list[Track]:

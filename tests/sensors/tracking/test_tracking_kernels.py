@@ -217,3 +217,32 @@ def test_into_kernels_write_what_the_returning_kernels_return_byte_for_byte():
         f.x, f.P, f.t_s = x.copy(), P.copy(), 0.0
         kalman.batch_predict([f], dt)
         assert f.x.tobytes() == rv.tobytes() and f.P.tobytes() == rm.tobytes()
+
+
+def test_snapshots_are_the_tracks_the_dataclass_builds():
+    """TrackManager's snapshots (filled ``__dict__``, the freshly predicted arrays kept) == Track(...)
+    of the same fields, the state and covariance those of kalman.predict, not shared with the filters."""
+    import dataclasses
+
+    from sensors.tracking.track import Track
+
+    assert not hasattr(Track, "__post_init__")   # the snapshot skips __init__: nothing it would check
+    names = [f.name for f in dataclasses.fields(Track)]
+    tm = TrackManager(confirm_updates=1)
+    n = 0
+    for k, d in enumerate(_encounter_dets(5)):
+        tm.update([d])
+        if k % 7 == 0:
+            tm.predict(d.t_s + 0.013 * (k % 3))
+        for e, tr in zip([e for e in tm._entries if e.confirmed], tm.tracks):
+            assert list(vars(tr)) == names
+            ref = Track(**{name: getattr(tr, name) for name in names})
+            assert vars(ref).keys() == vars(tr).keys() and all(
+                np.array_equal(vars(ref)[k_], vars(tr)[k_]) for k_ in names)
+            f = e.filter
+            if tr.t_s > f.t_s:
+                x, P = kalman.predict(f.x, f.P, tr.t_s - f.t_s, f.q_psd)
+                assert tr.state.tobytes() == x.tobytes() and tr.covariance.tobytes() == P.tobytes()
+                n += 1
+            assert tr.state is not f.x and tr.covariance is not f.P
+    assert n > 20
