@@ -185,3 +185,64 @@ def test_warm_up_loads_every_kernel_with_the_hot_path_types():
     kernels.warm_up()
     for k in (kernels.cv_predict, kernels.los_update, kernels.mo1998_world, kernels.gate_d2, kernels.spd_ok):
         assert len(k.signatures) >= 1
+
+
+def test_into_kernels_write_what_the_returning_kernels_return_byte_for_byte():
+    """cv_predict_into, los_update_into and mo1998_world_into (what kalman.predict, batch_predict,
+    the LOS-EKF update and world_mo1998 call from Python) == cv_predict, los_update, mo1998_world:
+    the same bytes, the inputs untouched, and the Python entries give those bytes."""
+    rng = np.random.default_rng(11)
+    for k in range(300):
+        rot = Rotation.random(random_state=k).as_matrix()
+        pos = rng.standard_normal(3) * 20
+        x = np.concatenate([pos + rot @ np.array([rng.uniform(10, 150), rng.uniform(-20, 20), rng.uniform(-10, 10)]),
+                            rng.standard_normal(3) * 10])
+        P = _spd(rng, 6, 10.0 ** rng.uniform(-2, 2))
+        x0, P0 = x.copy(), P.copy()
+        dt, q = float(rng.uniform(1e-4, 0.5)), float(rng.uniform(0.01, 3))
+        sig = np.array([rng.uniform(0.02, 1.0), rng.uniform(1e-3, 0.05), rng.uniform(1e-3, 0.05)])
+        z = np.array([rng.uniform(5, 300), rng.uniform(-3, 3), rng.uniform(-1.4, 1.4)])
+        for into, ret, args, n in ((kernels.cv_predict_into, kernels.cv_predict, (x, P, dt, q), 6),
+                                   (kernels.los_update_into, kernels.los_update, (x, P, z, *sig, pos, rot), 6),
+                                   (kernels.mo1998_world_into, kernels.mo1998_world, (*z, *sig, pos, rot), 3)):
+            v, m = np.full(n, np.nan), np.full((n, n), np.nan)
+            into(*args, v, m)
+            rv, rm = ret(*args)
+            assert v.tobytes() == rv.tobytes() and m.tobytes() == rm.tobytes()
+        assert x.tobytes() == x0.tobytes() and P.tobytes() == P0.tobytes()
+        xp, Pp = kalman.predict(x, P, dt, q)
+        rv, rm = kernels.cv_predict(x, P, dt, q)
+        assert xp.tobytes() == rv.tobytes() and Pp.tobytes() == rm.tobytes()
+        f = kalman.CVKalmanFilter(q_psd=q)
+        f.x, f.P, f.t_s = x.copy(), P.copy(), 0.0
+        kalman.batch_predict([f], dt)
+        assert f.x.tobytes() == rv.tobytes() and f.P.tobytes() == rm.tobytes()
+
+
+def test_snapshots_are_the_tracks_the_dataclass_builds():
+    """TrackManager's snapshots (filled ``__dict__``, the freshly predicted arrays kept) == Track(...)
+    of the same fields, the state and covariance those of kalman.predict, not shared with the filters."""
+    import dataclasses
+
+    from sensors.tracking.track import Track
+
+    assert not hasattr(Track, "__post_init__")   # the snapshot skips __init__: nothing it would check
+    names = [f.name for f in dataclasses.fields(Track)]
+    tm = TrackManager(confirm_updates=1)
+    n = 0
+    for k, d in enumerate(_encounter_dets(5)):
+        tm.update([d])
+        if k % 7 == 0:
+            tm.predict(d.t_s + 0.013 * (k % 3))
+        for e, tr in zip([e for e in tm._entries if e.confirmed], tm.tracks):
+            assert list(vars(tr)) == names
+            ref = Track(**{name: getattr(tr, name) for name in names})
+            assert vars(ref).keys() == vars(tr).keys() and all(
+                np.array_equal(vars(ref)[k_], vars(tr)[k_]) for k_ in names)
+            f = e.filter
+            if tr.t_s > f.t_s:
+                x, P = kalman.predict(f.x, f.P, tr.t_s - f.t_s, f.q_psd)
+                assert tr.state.tobytes() == x.tobytes() and tr.covariance.tobytes() == P.tobytes()
+                n += 1
+            assert tr.state is not f.x and tr.covariance is not f.P
+    assert n > 20
