@@ -252,12 +252,14 @@ class Superellipsoid:
         curved = ~lin
         lam_lo = float(np.max(a2[lin])) if np.any(lin) else 0.0
 
+        # in log space: e / (e - 1) is huge for e just above 1 (no overflow; a clipped t* is far
+        # above 1, which is all the bisection needs to know); the lambda-free factors once
+        ec = e[curved]
+        power = ec / (ec - 1.0)
+        log_a2 = np.log(a2[curved])
+
         def tstar(lam: float) -> np.ndarray:
-            # in log space: e / (e - 1) is huge for e just above 1 (no overflow; a
-            # clipped t* is far above 1, which is all the bisection needs to know)
-            ec = e[curved]
-            lt = (ec / (ec - 1.0)) * (np.log(a2[curved]) - np.log(ec * lam))
-            return np.exp(np.minimum(lt, 700.0))
+            return np.exp(np.minimum(power * (log_a2 - np.log(ec * lam)), 700.0))
 
         def dual(lam: float) -> float:
             if not np.any(curved):
@@ -266,18 +268,18 @@ class Superellipsoid:
 
         if not np.any(curved):
             return math.sqrt(lam_lo)
-        if lam_lo > 0.0 and np.sum(tstar(lam_lo)) <= 1.0:
+        if lam_lo > 0.0 and tstar(lam_lo).sum() <= 1.0:
             lam = lam_lo
         else:
             lo = lam_lo if lam_lo > 0 else float(np.min(a2)) * 1e-6
-            while np.sum(tstar(lo)) < 1.0:
+            while tstar(lo).sum() < 1.0:
                 lo *= 0.5
             hi = float(np.max(a2)) * 2.0
-            while np.sum(tstar(hi)) > 1.0:
+            while tstar(hi).sum() > 1.0:
                 hi *= 2.0
             for _ in range(200):
                 mid = math.sqrt(lo * hi)
-                if np.sum(tstar(mid)) > 1.0:
+                if tstar(mid).sum() > 1.0:
                     lo = mid
                 else:
                     hi = mid
