@@ -32,6 +32,17 @@ coverage min / median / share >= 0.95 (Wilson 95 %) over all fits used and
 over the safe (ray) fits alone, the same for the planner's sphere, collisions, safety-zone (R_s) breaches (a collision or a
 close call), and CPU seconds per encounter (the whole run, the points
 fitter's in the same run as the reference) with the fitting stage's time.
+
+Each ray fit is put in one of three cases, so that a share short of 0.95
+says what is inherent to the data and what is the fitter's error (per set:
+count, share with coverage >= 0.95, Wilson 95 %, planner sphere's share):
+**association** (more than ``ASSOCIATION_SHARE`` of the hits it was given,
+moved to the fit time, lie off the true solid by more than 3 x its range
+sigma + ``ASSOCIATION_SLACK_M``: rays of another obstacle, or moved with a
+wrong track velocity), else **unbounded** (some semi-axis the data bound
+only by the obstacle class's size prior or the size bound: the rays cannot
+say where the obstacle ends), else **bounded** (every axis observed or
+bounded by the free space the rays crossed).
 """
 
 from __future__ import annotations
@@ -60,6 +71,9 @@ SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "uavsim" / "scenarios"
 FITTERS = ("points", "rays")
 SAMPLES = 4000
 SPURIOUS_M = 10.0
+ASSOCIATION_SHARE = 0.1  # a ray fit with more of its hits off the true solid is an association error
+ASSOCIATION_SLACK_M = 0.3  # ... off by more than 3 x its range sigma + this [m]
+CAUSES = ("bounded", "unbounded", "association")
 LIDAR = {"name": "lidar_nose", "preset": "lw20c_lidar_thesis", "mount": "lidar_nose"}
 
 
@@ -81,6 +95,44 @@ def true_interior(obstacle, t_s: float, n: int, rng: np.random.Generator) -> np.
     return sample_interior(obstacle.superellipsoid(t_s), n, rng)
 
 
+def outside_distance(obstacle, t_s: float, points: np.ndarray, interior: np.ndarray) -> np.ndarray:
+    """Distance [m] of each point outside the true solid at t_s (0 inside): exact for boxes, cylinders and
+    spheres; for ellipsoids and superellipsoids the distance to the nearest of ``interior`` (samples of the
+    solid: an upper bound, by about the samples' spacing)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3) - np.asarray(obstacle.position_at(t_s), dtype=float)
+    s = obstacle.size_m
+    if obstacle.shape is Shape.SPHERE:
+        return np.maximum(np.linalg.norm(p, axis=1) - s[0], 0.0)
+    if obstacle.shape is Shape.BOX or obstacle.shape is Shape.CYLINDER:
+        c, sn = math.cos(obstacle.yaw_rad), math.sin(obstacle.yaw_rad)
+        loc = p @ np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+        if obstacle.shape is Shape.BOX:
+            return np.linalg.norm(np.maximum(np.abs(loc) - np.asarray(s, dtype=float), 0.0), axis=1)
+        return np.hypot(np.maximum(np.hypot(loc[:, 0], loc[:, 1]) - s[0], 0.0), np.maximum(np.abs(loc[:, 2]) - s[1], 0.0))
+    from scipy.spatial import cKDTree
+    inside = obstacle.superellipsoid(t_s).contains(np.asarray(points, dtype=float).reshape(-1, 3))
+    return np.where(inside, 0.0, cKDTree(interior).query(np.asarray(points, dtype=float).reshape(-1, 3))[0])
+
+
+def fit_cause(fit, obstacle, t_s: float, interior: np.ndarray) -> tuple[str, float]:
+    """A ray fit's case (module docstring): ``"association"`` if more than ``ASSOCIATION_SHARE`` of its hits,
+    moved to the fit time, lie outside the true solid by more than 3 x the fit's range sigma +
+    ``ASSOCIATION_SLACK_M`` (the fitter was given rays of another obstacle or moved with a wrong velocity);
+    else ``"unbounded"`` if the data bound some semi-axis only by the class prior or the size bound (status
+    "unbounded", or "bounded" by the "prior"); else ``"bounded"`` (every axis observed or bounded by free
+    space: a fit short of the obstacle is then the fitter's error). Returns (case, share of hits off)."""
+    hits = getattr(fit, "hits_m", None)
+    off = math.nan
+    if hits is not None and len(hits):
+        d = outside_distance(obstacle, t_s, hits, interior)
+        off = float(np.mean(d > 3.0 * fit.range_sigma_m + ASSOCIATION_SLACK_M))
+        if off > ASSOCIATION_SHARE:
+            return "association", off
+    if any(a.status == "unbounded" or a.source in ("prior", "size bound") for a in fit.safe.axes):
+        return "unbounded", off
+    return "bounded", off
+
+
 def score_fits(world, fit_log, prior_radius_m: float, seed: np.random.SeedSequence) -> list[dict[str, Any]]:
     """Coverage of the true obstacle by each distinct fit of ``fit_log`` (see the module docstring)."""
     rows, seen = [], set()
@@ -99,7 +151,8 @@ def score_fits(world, fit_log, prior_radius_m: float, seed: np.random.SeedSequen
         rng = np.random.default_rng(seed.spawn(1)[0])
         pts = true_interior(world.obstacles[i], t_s, SAMPLES, rng)
         radius = max(float(fit.bounding_radius_m), prior_radius_m)
-        rows.append({"t_s": t_s, "track_id": track_id, "spurious": False, "obstacle": i,
+        cause, off = fit_cause(fit, world.obstacles[i], t_s, pts) if hasattr(fit, "safe") else ("points", math.nan)
+        rows.append({"cause": cause, "hits_off_share": off,"t_s": t_s, "track_id": track_id, "spurious": False, "obstacle": i,
                      "kind": "rays" if hasattr(fit, "safe") else "points",
                      "coverage": float(np.mean(fit.shape.contains(pts))),
                      "planner_coverage": float(np.mean(np.linalg.norm(pts - c, axis=1) <= radius)),
@@ -187,6 +240,14 @@ def summarise(flights: list[dict[str, Any]], **labels) -> dict[str, Any]:
            "cpu_s_mean": float(cpu.mean()), "cpu_s_median": float(np.median(cpu)),
            "fitting_s_mean": float(np.mean([fl["fitting_s"] for fl in flights])),
            "bad_fits": sum(fl["n_bad_fits"] for fl in flights)}
+    for cause in CAUSES:   # the ray fits by case (module docstring): held share and its Wilson interval
+        sub = [f for f in fits if f.get("cause") == cause]
+        k = sum(f["coverage"] >= 0.95 for f in sub)
+        kp = sum(f["planner_coverage"] >= 0.95 for f in sub)
+        lo, hi = wilson(k, len(sub)) if sub else (math.nan, math.nan)
+        row.update({f"{cause}_fits": len(sub), f"{cause}_held": k,
+                    f"{cause}_share": k / len(sub) if sub else math.nan, f"{cause}_lo": lo, f"{cause}_hi": hi,
+                    f"{cause}_planner_share": kp / len(sub) if sub else math.nan})
     return row
 
 
@@ -244,6 +305,13 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, encounters: int
             "collisions", "rs_breaches", "cpu_s_mean", "fitting_s_mean"]
     rep.table(rows, cols, caption="Per encounter set and fitter (coverage: of the true volume by each distinct fit "
               "the loop stored; planner: by the sphere the planner is given)")
+    cause_cols = ["set", "fitter", "ray_fits"] + [f"{c}_{x}" for c in CAUSES for x in ("fits", "share", "lo", "hi",
+                                                                                     "planner_share")]
+    rep.table([r for r in rows if r["fitter"] == "rays"], cause_cols,
+              caption="The ray fits by case: bounded (every axis observed or bounded by free space: a miss is the "
+              "fitter's error), unbounded (an axis the data bound only by the class prior: inherent to the data), "
+              "association (the hits given were not the obstacle's at the fit time); share with coverage >= 0.95, "
+              "Wilson 95 %, and the planner sphere's share")
     rep.checks(checks)
     rep.write(out)
     return {"summary": rows, "checks": [c.__dict__ for c in checks if not c.finding],
@@ -261,6 +329,8 @@ def main(argv: list[str] | None = None) -> int:
     print(markdown_table(res["summary"], ["set", "fitter", "fits", "coverage_min", "share_coverage_ge_0.95",
                                           "ray_fits", "ray_coverage_min", "ray_share_ge_0.95",
                                           "planner_coverage_min", "collisions", "rs_breaches", "cpu_s_mean"]))
+    print(markdown_table([r for r in res["summary"] if r["fitter"] == "rays"],
+                         ["set", "ray_fits"] + [f"{c}_{x}" for c in CAUSES for x in ("fits", "share", "lo", "hi")]))
     return finish(res, args.out)
 
 

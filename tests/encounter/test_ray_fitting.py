@@ -12,6 +12,7 @@ import pytest
 from sensors.detection import Frame, fast_detection
 from sensors.devices.lidar import Lidar
 from sensors.devices.presets import preset
+from sensors.devices.rangefinder import Rangefinder
 from sensors.frames import cartesian_to_spherical
 from sensors.shapes.scoring import sample_interior
 from uavsim.encounter.ray_fitting import RayFitting
@@ -141,3 +142,149 @@ def test_a_miss_is_a_constraint_only_near_the_track_at_its_time():
     assert near.tolist() == [True, True, False]
     M[:, 5:8] = [0.0, -1.0, 0.0]   # pointing away: the closest point of the segment is its origin, 50 m off
     assert not rf._near_segment(M, np.array([2.0, 50.0, 0.0]), np.array([2.0, 0.0, 0.0]), 1.0, 10.0).any()
+
+
+# ---------------------------------------------------------------- sweeps, class priors, the planner's sphere
+def _box_hit(o, d, lo, hi):
+    """Range along unit d from o to the axis-aligned box [lo, hi], or inf."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (lo - o) / d, (hi - o) / d
+    tn, tf = float(np.max(np.minimum(t1, t2))), float(np.min(np.maximum(t1, t2)))
+    return tn if 0.0 < tn <= tf else math.inf
+
+
+def _lidar_sweeps(rf, lidar, hit, n_sweeps, k0, pitch_deg=0.0, speed_mps=20.0, z_m=100.0):
+    """Cast ``n_sweeps`` sweeps of the (noise-free) lidar, ray k at t = k / rate from (0, speed t, z) with
+    the bounce servo's azimuth and a scan plane pitched by pitch_deg sin(8 t); the rays within 20 deg of
+    +y are given to ``rf`` (hits as detections, misses to its sink). Returns {sweep: hits cast}, the end time."""
+    cfg = lidar.config
+    per, ang = cfg.rays_per_sweep, cfg.servo_angles_rad
+    cast: dict[int, int] = {}
+    for k in range(k0, k0 + n_sweeps * per):
+        t = k / cfg.rate_hz
+        s, j = divmod(k, per)
+        a = ang[j if s % 2 == 0 else per - j]
+        el = math.radians(pitch_deg) * math.sin(8.0 * t)
+        o = np.array([0.0, speed_mps * t, z_m])
+        u = np.array([math.sin(a) * math.cos(el), math.cos(a) * math.cos(el), math.sin(el)])
+        r = hit(o, u)
+        if math.isfinite(r):
+            rf.take(fast_detection(t, cfg.name, Frame.SPHERICAL, cartesian_to_spherical(u[None, :] * r)[0],
+                                   np.eye(3) * 1e-4, o, np.eye(3), None, 0))
+            cast[s] = cast.get(s, 0) + 1
+        elif abs(a) < math.radians(20.0):
+            rf._miss(cfg.name, np.array([t]), o[None, :], u[None, :])
+    return cast, (k0 + n_sweeps * per) / cfg.rate_hz
+
+
+def test_a_fit_takes_whole_lidar_sweeps_each_its_own_scan(monkeypatch):
+    """The silhouette takes each scan as one beam grid, so the fitter must get each lidar sweep whole and as
+    one scan: 30 sweeps (~8 hits each) on a ball, max_points = 60. Before: the newest 60 hits, cutting the
+    oldest sweep (a miss then borders the gap of its removed hits, a false edge inside the ball), and scans
+    keyed on floor(t / sweep period), which puts sweep-boundary rays in the previous sweep (134 of 200,000
+    rays of the thesis lidar). A single-ray rangefinder's casts leave from points metres apart along the path:
+    each is its own scan (before: pooled per 0.25 s)."""
+    import uavsim.encounter.ray_fitting as rfm
+
+    given = []
+    real = rfm.fit_rays
+    monkeypatch.setattr(rfm, "fit_rays", lambda o, d, r, *a, **k: given.append((o, r, k["scan_ids"])) or real(o, d, r, *a, **k))
+    lidar = Lidar(preset("lw20c_lidar_thesis", noise=False))
+    cfg = lidar.config
+    rf = RayFitting(ShapeFittingConfig(fitter="rays", max_points=60), [lidar], [], seed=0)
+    centre = np.array([0.0, 35.0, 100.0])
+    cast, t_end = _lidar_sweeps(rf, lidar, lambda o, u: _sphere_hit(o, u, centre, 1.8), 30, 57, pitch_deg=4.0)
+    made = rf.fit_tick(t_end, [_track(1, centre + [0.3, -0.5, 0.0], [0.0, 0.0, 0.0], 0.1, t_end)],
+                       np.array([0.0, 20.0 * t_end, 100.0]))
+    assert 1 in made and given   # (a stationary track's fit can be made twice: its class prior)
+    for o, r, ids in given:
+        sweep = np.rint(o[:, 1] / 20.0 * cfg.rate_hz).astype(int) // cfg.rays_per_sweep   # the ray's own sweep
+        hit = np.isfinite(r)
+        for g in np.unique(ids):
+            assert len(np.unique(sweep[ids == g])) == 1          # one scan id: one sweep
+        got = {int(s): int(np.sum(hit & (sweep == s))) for s in np.unique(sweep[hit])}
+        assert got == {s: cast[s] for s in got}                 # every sweep given is given whole
+        assert 30 <= sum(got.values()) <= 60 and len(got) >= 4
+    # a single-ray rangefinder: each cast its own scan key
+    laser = Rangefinder(preset("lw20c", noise=False))
+    rl = RayFitting(ShapeFittingConfig(fitter="rays"), [laser], [], seed=0)
+    t = np.arange(0.0, 0.25, 1.0 / 388.0)
+    assert len(np.unique(rl.scan_key(0, t))) == len(t)
+    k = np.arange(0, 200_000)
+    assert np.array_equal(rf.scan_key(0, k / cfg.rate_hz), k // cfg.rays_per_sweep)
+
+
+def test_a_structure_gets_the_structures_size_prior():
+    """A 6 x 6 x 120 m tower (the standard scenario's) cut by a level lidar scan at 100 m: the scan cannot
+    bound its height, so only the class prior can. A stationary track takes the structures' prior
+    (``max_semi_axis_stationary_m``, 60 m): the planner's sphere holds the tower from 15 m below to 15 m above
+    the scan plane (and the whole tower; its radius is 140 m: a sphere is what the planner takes). With the
+    aircraft prior for it (5 m, what every track had before), it cannot. (The safe shape itself grows the
+    height upwards only and holds half of that band: the fitter's one-sided growth, see the notes of issue 19.)"""
+    lidar = Lidar(preset("lw20c_lidar_thesis", noise=False))
+    lo, hi = np.array([-3.0, 47.0, 0.0]), np.array([3.0, 53.0, 120.0])
+    band = np.random.default_rng(1).uniform(lo, hi, (20000, 3))
+    whole = band.copy()
+    band = band[np.abs(band[:, 2] - 100.0) <= 15.0]
+    share = {}
+    for prior in (60.0, 5.0):
+        rf = RayFitting(ShapeFittingConfig(fitter="rays", max_semi_axis_stationary_m=prior), [lidar], [], seed=0)
+        _, t_end = _lidar_sweeps(rf, lidar, lambda o, u: _box_hit(o, u, lo, hi), 25, 11)
+        fit = rf.fit_tick(t_end, [_track(1, [0.0, 48.0, 100.0], [0.3, 0.0, 0.0], 0.1, t_end)],
+                          np.array([0.0, 20.0 * t_end, 100.0]))[1]
+        share[prior] = tuple(float(np.mean(np.linalg.norm(p - fit.center_m, axis=1) <= fit.bounding_radius_m))
+                             for p in (band, whole)) + (fit.prior_class,)
+        assert fit.safe.axes[2].source == "prior"                                  # the height: the prior's
+    assert share[60.0][0] == 1.0 and share[60.0][1] >= 0.95 and share[60.0][2] == "stationary"
+    assert share[5.0][0] < 0.9   # measured 0.65 (the sphere already mirrored across the scan plane, item below)
+
+
+def test_a_moving_track_keeps_the_aircraft_prior_and_bad_priors_are_named():
+    sf = ShapeFittingConfig(fitter="rays")
+    assert (sf.max_semi_axis_m, sf.max_semi_axis_stationary_m, sf.stationary_speed_mps) == (5.0, 60.0, 2.0)
+    d = scenario_to_dict(load_scenario(SCEN / "standard.toml"))
+    d["shape_fitting"].update(fitter="rays", max_semi_axis_stationary_m=-1.0)
+    with pytest.raises(ScenarioError, match=r"shape_fitting\.max_semi_axis_stationary_m = -1\.0: must be > 0"):
+        scenario_from_dict(d)
+    d["shape_fitting"].update(max_semi_axis_stationary_m=60.0, stationary_speed_mps=-0.5)
+    with pytest.raises(ScenarioError, match=r"shape_fitting\.stationary_speed_mps = -0\.5: must be >= 0"):
+        scenario_from_dict(d)
+    # at their defaults the new keys stay out of the config hash
+    s = load_scenario(SCEN / "head_on.toml")
+    e = scenario_to_dict(s)
+    e["shape_fitting"].update(max_semi_axis_stationary_m=60.0, stationary_speed_mps=2.0)
+    a, b = seed_sequence(s), seed_sequence(scenario_from_dict(e))
+    assert (a.entropy, a.spawn_key) == (b.entropy, b.spawn_key)
+    # a tower seen by a track moving at 10 m/s: the aircraft prior (the rays moved with that velocity)
+    lidar = Lidar(preset("lw20c_lidar_thesis", noise=False))
+    rf = RayFitting(sf, [lidar], [], seed=0)
+    lo, hi = np.array([-3.0, 47.0, 0.0]), np.array([3.0, 53.0, 120.0])
+    _, t_end = _lidar_sweeps(rf, lidar, lambda o, u: _box_hit(o, u, lo, hi), 10, 11)
+    fit = rf.fit_tick(t_end, [_track(1, [0.0, 48.0, 100.0], [10.0, 0.0, 0.0], 0.1, t_end)],
+                      np.array([0.0, 20.0 * t_end, 100.0]))[1]
+    assert fit.prior_class == "moving" and max(a.size_m for a in fit.safe.axes) <= 5.0 + 1e-6
+
+
+def test_a_ball_cut_off_centre_by_one_scan_plane_is_held_by_the_planners_sphere():
+    """A level scan plane 1.3 m off a 1.8 m ball's centre gives the same rays whether the ball lies above or
+    below it: no shape from these rays can know which, and the safe shape holds only one of them (coverage
+    0.07 and 0.96 here). Its vertical is bounded only by the prior and runs across the rays, so the planner's
+    sphere holds the shape and its mirror image across the hits: both balls (before, the shape's bounding
+    sphere: 34 % of the ball above)."""
+    lidar = Lidar(preset("lw20c_lidar_thesis", noise=False))
+    fits, balls = [], []
+    for dz in (1.3, -1.3):
+        rf = RayFitting(ShapeFittingConfig(fitter="rays", max_semi_axis_stationary_m=5.0), [lidar], [], seed=1)
+        centre = np.array([0.0, 35.0, 100.0 + dz])
+        _, t_end = _lidar_sweeps(rf, lidar, lambda o, u, c=centre: _sphere_hit(o, u, c, 1.8), 25, 66)
+        fits.append(rf.fit_tick(t_end, [_track(1, [0.0, 34.0, 100.0], [0.0, 0.0, 0.0], 0.1, t_end)],
+                                np.array([0.0, 20.0 * t_end, 100.0]))[1])
+        balls.append(sample_interior(Superellipsoid(1.8, 1.8, 1.8, 1.0, 1.0, 1.0, tuple(centre)), 4000,
+                                     np.random.default_rng(0)))
+    a, b = fits
+    assert a.shape == b.shape and np.array_equal(a.center_m, b.center_m)       # the same rays, the same fit
+    assert a.mirrored == (2,) and a.safe.axes[2].source == "prior"
+    for ball in balls:
+        assert np.all(np.linalg.norm(ball - a.center_m, axis=1) <= a.bounding_radius_m)
+    held = sorted(float(np.mean(a.shape.contains(ball))) for ball in balls)
+    assert held[0] < 0.5 < 0.95 <= held[1]     # the shape holds one of the two: the data cannot tell which

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from experiments.loop_fit_safety import true_interior
+from experiments.loop_fit_safety import ASSOCIATION_SLACK_M, fit_cause, outside_distance, true_interior
 from uavsim.world.obstacles import Obstacle, Shape, Static
 
 
@@ -31,6 +31,36 @@ def test_box_and_cylinder_samples_are_uniform_in_the_true_solid():
     b = true_interior(ball, 0.0, n, rng) - [1.0, 2.0, 3.0]
     assert np.all(np.linalg.norm(b, axis=1) <= 1.5 + 1e-12)
     assert abs(np.mean(np.linalg.norm(b, axis=1) <= 0.75) - 0.125) < 4.0 * math.sqrt(0.125 * 0.875 / n)
+
+
+def test_outside_distance_and_the_case_of_a_ray_fit():
+    """Distances off the true solid in closed form (yawed box: a corner's offset; cylinder: radial and axial;
+    ball: centre distance - radius), and the three cases of a ray fit: hits off the solid (association),
+    an axis bounded only by the prior (unbounded), every axis observed or bounded by free space."""
+    from types import SimpleNamespace
+
+    from sensors.shapes.safe_fit import AxisBound
+
+    box = Obstacle("box", Shape.BOX, (2.0, 3.0, 1.0), Static((10.0, 0.0, 50.0)), yaw_rad=math.pi / 2)
+    # yawed 90 deg: the box's x half-length 2 lies along world y
+    p = np.array([[10.0, 0.0, 50.0], [10.0 + 3.0 + 0.5, 0.0, 50.0], [10.0 + 4.0, 2.0 + 1.0, 50.0 + 2.0]])
+    assert np.allclose(outside_distance(box, 0.0, p, None), [0.0, 0.5, math.sqrt(1.0 + 1.0 + 1.0)])
+    cyl = Obstacle("cyl", Shape.CYLINDER, (2.0, 5.0), Static((0.0, 0.0, 20.0)))
+    assert np.allclose(outside_distance(cyl, 0.0, np.array([[3.0, 4.0, 20.0], [0.0, 0.0, 27.0], [0.0, 3.0, 28.0]]),
+                                        None), [3.0, 2.0, math.sqrt(10.0)])
+    ball = Obstacle("ball", Shape.SPHERE, (1.5,), Static((1.0, 2.0, 3.0)))
+    assert np.allclose(outside_distance(ball, 0.0, np.array([[1.0, 2.0, 6.0], [1.0, 2.5, 3.0]]), None), [1.5, 0.0])
+
+    def fit(hits, sources):
+        axes = tuple(AxisBound("observed" if s == "data" else "bounded", 1.0, 0.01, s) for s in sources)
+        return SimpleNamespace(hits_m=hits, range_sigma_m=0.1, safe=SimpleNamespace(axes=axes))
+
+    on = np.array([[1.0, 2.0, 4.5]] * 9 + [[1.0, 2.0, 4.5 + 0.3 + ASSOCIATION_SLACK_M - 0.01]])   # within 3 sigma + slack
+    assert fit_cause(fit(on, ("data", "free space", "data")), ball, 0.0, None) == ("bounded", 0.0)
+    assert fit_cause(fit(on, ("data", "prior", "data")), ball, 0.0, None)[0] == "unbounded"
+    off = on.copy()
+    off[:2, 2] = 6.0   # 2 of 10 hits 1.5 m off the ball
+    assert fit_cause(fit(off, ("data", "data", "data")), ball, 0.0, None) == ("association", 0.2)
 
 
 @pytest.mark.slow

@@ -47,19 +47,38 @@ unbounded). This module keeps the rays and fits them per track:
   tolerance and the margins grow with it: a wrong free-space constraint would
   cut into the obstacle, a larger tolerance only lets the shape grow).
 - **Scans** (``fit_rays`` takes each scan's silhouette between its misses and
-  hits): one per sensor and lidar sweep (``LidarConfig.sweep_period_s``), or per
-  sensor and ``LASER_SCAN_S`` for a single-ray rangefinder.
+  hits, as one beam grid): keyed on the sensor's own sweep, a lidar's sweep
+  index k // rays_per_sweep of its ray number k = round(t rate_hz) (a sweep
+  lasts 20 ms at 50 sweeps/s), and each cast of a single-ray rangefinder
+  its own scan (its consecutive rays leave from points metres apart along
+  the flight path: the gap between a hit and a miss is the aircraft's
+  travel, not an angle of one grid, so they carry no silhouette). A fit
+  takes whole scans: the newest scans whose hits number at most
+  ``max_points`` (at least the newest one). A scan cut by a count would
+  leave a miss next to the gap of its removed hits, whose "silhouette"
+  then lies inside the obstacle.
+- **Size prior per class**: a track whose speed is at most
+  ``stationary_speed_mps`` is a structure, whose hidden axes may reach
+  ``max_semi_axis_stationary_m``; a faster one an aircraft
+  (``max_semi_axis_m``). A structure is fitted with the aircraft prior
+  first; where an axis then ends at that prior, it is refitted with its own,
+  kept if that fit holds ``HOLDS_MIN`` of the first (growing one hidden
+  axis to a large prior first can let free space stop the others short of
+  the obstacle). ``RayFit.prior_class`` says which prior was used.
 - **Budget**: the points fitter's (``ShapeFittingConfig``): at most one fit per
   track and tick, within ``max_range_m``, with >= ``min_points`` hits, a refit
-  only with enough new hits; the newest ``max_points`` hits and
-  ``MAX_MISSES`` misses. Each refit is warm-started from the previous
+  only with enough new hits; the newest whole scans of at most
+  ``max_points`` hits and the newest ``MAX_MISSES`` misses. Each refit is warm-started from the previous
   estimate carried along by the track velocity (``SafeFit.estimate``), with the
   along-beam polish of ``OnlineRayFitter`` when that fit's depth was observed.
   The range sigma is the beam sensors' largest; misses are free space up to
   the smallest reach (a conservative length).
 
-The planner gets the safe shape's centre and bounding radius
-(``uavsim.encounter.perception``), as it gets the point fit's; a track with
+The planner gets a sphere (``uavsim.encounter.perception``), as it gets the
+point fit's: the safe shape's bounding sphere, or, where a semi-axis across
+the rays is bounded only by the size prior, the sphere that holds the shape
+and its mirror images across the hits (``planner_sphere``: the rays of a scan
+plane cutting a ball above or below its centre are the same). A track with
 no ray fit keeps its point fit (``uavsim.encounter.closed_loop``).
 """
 
@@ -79,14 +98,16 @@ from sensors.frames import detection_point_world
 from sensors.shapes.clustering import euclidean_clusters
 from sensors.shapes.fitting import FitConfig
 from sensors.shapes.safe_fit import SafeFit, SafetyConfig, fit_rays
+from sensors.shapes.scoring import sample_interior
 
-__all__ = ["WINDOW_S", "LASER_SCAN_S", "MAX_MISSES", "MOTION_SIGMA_MAX_M", "LINK_M", "RayFit", "RayFitting", "is_beam_sensor"]
+__all__ = ["WINDOW_S", "MAX_MISSES", "MOTION_SIGMA_MAX_M", "LINK_M", "HOLDS_MIN", "ACROSS_COS", "RayFit", "RayFitting",
+           "is_beam_sensor", "planner_sphere", "whole_scans", "holds"]
 
 WINDOW_S = 3.0  # rays kept [s] (the points fitter's window)
-LASER_SCAN_S = 0.25  # one "scan" of a single-ray rangefinder [s]
 MAX_MISSES = 1500  # newest misses per track and fit
 LINK_M = 2.0  # hits (moved to the fit time) closer than this are of one obstacle (single linkage)
 MOTION_SIGMA_MAX_M = 0.5  # rays older than this / sigma_v [s] are not used (their motion error)
+HOLDS_MIN = 0.75  # a structure's fit with its larger prior is taken if it holds this share of the aircraft-prior fit
 
 
 def is_beam_sensor(sensor: Any) -> bool:
@@ -96,8 +117,8 @@ def is_beam_sensor(sensor: Any) -> bool:
 
 @dataclass
 class RayFit:
-    """One track's fit as the planner reads it (``center_m``, ``t_ref_s``, ``bounding_radius_m``) and the
-    safe fit itself (``safe``; ``shape`` is its safe shape)."""
+    """One track's fit as the planner reads it (``center_m``, ``t_ref_s``, ``bounding_radius_m``: the
+    planner's sphere, ``planner_sphere``) and the safe fit itself (``safe``; ``shape`` is its safe shape)."""
 
     center_m: np.ndarray
     t_ref_s: float
@@ -107,14 +128,21 @@ class RayFit:
     n_hits: int
     n_misses: int
     range_sigma_m: float  # the fit's range sigma: the sensors' with the motion error (module docstring)
+    hits_m: np.ndarray  # the hit points fitted, moved to t_ref_s with the track velocity (n_hits, 3) [m]
+    prior_class: str  # "stationary" or "moving": whose size prior bounded the hidden axes
+    mirrored: tuple[int, ...] = ()  # the semi-axes the planner's sphere holds on both sides of the hits
+
+
+NCOL = 12  # a ray's row: time, sensor index, origin (3), direction (3), range (inf: miss), 2 unused, scan key
 
 
 class _Buffer:
-    """Growing arrays of rays: time, sensor index, origin (3), direction (3), range (inf: miss)."""
+    """Growing arrays of rays (rows of ``NCOL``: time, sensor index, origin (3), direction (3), range (inf:
+    miss) in columns 0-8, the scan key in the last)."""
 
     def __init__(self) -> None:
         self._rows: list[np.ndarray] = []
-        self.data = np.zeros((0, 11))
+        self.data = np.zeros((0, NCOL))
 
     def add(self, rows: np.ndarray) -> None:
         self._rows.append(rows)
@@ -134,12 +162,14 @@ class RayFitting:
         self.sf = sf
         beams = [s for s in sensors if is_beam_sensor(s)]
         self._index = {s.sensor_id: k for k, s in enumerate(beams)}
-        self._scan_s = np.array([s.config.sweep_period_s if isinstance(s, Lidar) else LASER_SCAN_S for s in beams]
-                                + [1.0])
+        # scan keys: a lidar's rate and rays per sweep (its sweep index); a single-ray rangefinder's none
+        self._sweep = [(float(s.config.rate_hz), int(s.config.rays_per_sweep)) if isinstance(s, Lidar) else None
+                       for s in beams]
         self.max_range_m = min((float(s.config.max_range_m) for s in beams), default=1.0)
         sigma = max((float(s.config.sigma_range_m) for s in beams), default=0.1)
         self.config = FitConfig(range_sigma_m=sigma, max_points=sf.max_points, max_nfev=sf.max_nfev)
-        self.safety = SafetyConfig(max_semi_axis_m=sf.max_semi_axis_m)
+        self.safety = SafetyConfig(max_semi_axis_m=sf.max_semi_axis_m)   # the aircraft class's prior
+        self.safety_stationary = SafetyConfig(max_semi_axis_m=sf.max_semi_axis_stationary_m)
         self.seed = int(seed)
         self.hits, self.misses = _Buffer(), _Buffer()
         self.fits: dict[int, RayFit] = {}
@@ -153,14 +183,25 @@ class RayFitting:
                     h.sensor.miss_sink = self._miss
 
     # ------------------------------------------------------------ rays in
+    def scan_key(self, k: int, t_s: np.ndarray) -> np.ndarray:
+        """The scan key of sensor k's rays cast at ``t_s`` (module docstring): a lidar's sweep index, a
+        single-ray rangefinder's cast time (each cast its own scan)."""
+        t = np.asarray(t_s, dtype=float)
+        sw = self._sweep[k]
+        if sw is None:
+            return t.copy()
+        rate, per = sw
+        return np.floor_divide(np.rint(t * rate), float(per))
+
     def _miss(self, sensor_id: str, t_s: np.ndarray, origins: np.ndarray, directions: np.ndarray) -> None:
         k = self._index.get(sensor_id)
         if k is None:
             return
         n = len(t_s)
-        rows = np.empty((n, 11))
+        rows = np.empty((n, NCOL))
         rows[:, 0], rows[:, 1], rows[:, 2:5], rows[:, 5:8] = t_s, k, origins, directions
-        rows[:, 8:] = np.inf
+        rows[:, 8:11] = np.inf
+        rows[:, 11] = self.scan_key(k, t_s)
         self.misses.add(rows)
 
     def take(self, d: Detection) -> None:
@@ -174,8 +215,9 @@ class RayFitting:
         r = float(np.linalg.norm(u))
         if not r > 0.0:
             return
-        row = np.empty((1, 11))
-        row[0, 0], row[0, 1], row[0, 2:5], row[0, 5:8], row[0, 8:] = d.t_s, k, o, u / r, r
+        row = np.empty((1, NCOL))
+        row[0, 0], row[0, 1], row[0, 2:5], row[0, 5:8], row[0, 8:11] = d.t_s, k, o, u / r, r
+        row[0, 11] = self.scan_key(k, np.array([d.t_s]))[0]
         self.hits.add(row)
 
     # ------------------------------------------------------------ fitting
@@ -218,13 +260,15 @@ class RayFitting:
             fresh = M[M[:, 0] >= t_s - age_max]
             idx = np.flatnonzero(sel)
             moved = pts[idx] + vel[j][None, :] * (t_s - th[idx])[:, None]
+            stationary = float(np.linalg.norm(vel[j])) <= sf.stationary_speed_mps
             for g in euclidean_clusters(moved, LINK_M, min_points=sf.min_points):
-                hits = H[idx[g]][-sf.max_points:]
+                g = np.asarray(g)[whole_scans(H[idx[g]], sf.max_points)]
+                hits = H[idx[g]]
                 centre = moved[g].mean(axis=0)
                 reach = sf.association_radius_m + float(np.max(np.linalg.norm(moved[g] - centre, axis=1)))
                 misses = fresh[self._near_segment(fresh, centre, vel[j], t_s, reach)][-MAX_MISSES:]
                 sigma = math.hypot(self.config.range_sigma_m, sig_v[j] * min(age_max, t_s - float(hits[0, 0])))
-                fit = self._fit(t_s, tr.track_id, vel[j], hits, misses, sigma, moved[g])
+                fit = self._fit(t_s, tr.track_id, vel[j], hits, misses, sigma, moved[g], stationary)
                 if fit is not None:
                     groups_made.append((moved[g], fit))
         if not groups_made:
@@ -244,13 +288,12 @@ class RayFitting:
         return np.linalg.norm(M[:, 2:5] + M[:, 5:8] * s[:, None] - c, axis=1) <= radius_m
 
     def _fit(self, t_s: float, track_id: int, v: np.ndarray, hits: np.ndarray, misses: np.ndarray,
-             sigma_m: float, moved: np.ndarray) -> RayFit | None:
+             sigma_m: float, moved: np.ndarray, stationary: bool = False) -> RayFit | None:
         """The safe fit of one obstacle's rays, moved to ``t_s`` with velocity ``v`` (``moved``: its hit points
         so moved), warm-started from the track's last fit if that lies on these hits; None if it fails."""
         rays = np.vstack([hits, misses])
         shift = v[None, :] * (t_s - rays[:, 0])[:, None]
-        slot = np.floor(rays[:, 0] / self._scan_s[rays[:, 1].astype(int)])
-        _, scan_ids = np.unique(np.column_stack([rays[:, 1], slot]), axis=0, return_inverse=True)
+        _, scan_ids = np.unique(rays[:, [1, NCOL - 1]], axis=0, return_inverse=True)
         prev = self.fits.get(track_id)
         init, mode = None, None
         if prev is not None and float(np.min(np.linalg.norm(
@@ -261,15 +304,73 @@ class RayFitting:
             if not prev.safe.fit.safe_depth_used and self.config.polish_residual:
                 mode = self.config.polish_residual
         cfg = dataclasses.replace(self.config, range_sigma_m=sigma_m)
+        args = (rays[:, 2:5] + shift, rays[:, 5:8], rays[:, 8], self.max_range_m, cfg)
+        kw = dict(init=init, seed=self.seed + track_id, scan_ids=scan_ids.reshape(-1), hit_residual=mode)
         try:
-            safe = fit_rays(rays[:, 2:5] + shift, rays[:, 5:8], rays[:, 8], self.max_range_m, cfg,
-                            self.safety, init=init, seed=self.seed + track_id, scan_ids=scan_ids.reshape(-1),
-                            hit_residual=mode)
+            safe = fit_rays(*args, self.safety, **kw)
         except ValueError:
             return None
+        prior_class = "moving"
+        if stationary and any(a.status == "unbounded" or a.source == "prior" for a in safe.axes):
+            # a structure: the data bound an axis only by the aircraft's prior; the structures' prior is taken
+            # if its fit holds the aircraft-prior fit (growing one hidden axis to a large prior first can let
+            # free space stop the others short of the obstacle: then the larger prior is no safer)
+            try:
+                big = fit_rays(*args, self.safety_stationary, **kw)
+            except ValueError:
+                big = None
+            if big is not None and holds(big.shape, safe.shape, self.seed + track_id) >= HOLDS_MIN:
+                safe, prior_class = big, "stationary"
         sh = safe.shape
-        centre, radius = np.asarray(sh.center_m, dtype=float), float(sh.bounding_radius_m)
+        h = np.isfinite(rays[:, 8])
+        centre, radius, mirrored = planner_sphere(sh, safe.axes, moved, np.mean(rays[h, 2:5] + shift[h], axis=0))
         if not (math.isfinite(radius) and radius <= self.sf.max_fit_radius_m and np.all(np.isfinite(centre))):
             self.n_bad_fits += 1
             return None
-        return RayFit(centre, t_s, radius, sh, safe, len(hits), len(misses), sigma_m)
+        return RayFit(centre, t_s, radius, sh, safe, len(hits), len(misses), sigma_m, moved, prior_class, mirrored)
+
+
+ACROSS_COS = 0.5  # an axis more than 60 deg off the line of sight runs across the rays
+
+
+def planner_sphere(shape, axes, hits: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, float, tuple[int, ...]]:
+    """The sphere the planner is given for a safe shape: (centre [m], radius [m], mirrored axes).
+
+    Its bounding sphere, unless a semi-axis that runs across the rays (more than 60 deg off the line
+    of sight from ``origin``, the mean sensor position) is bounded only by the size prior (status
+    "unbounded" or source "prior" / "size bound"): the rays then cannot tell on which side of the hits the
+    obstacle lies (a scan plane cutting a ball above or below its centre), and the safe fitter may have
+    grown that axis on the wrong side. The sphere then holds the shape and its mirror images across
+    the hits' mean along each such axis e (centre c moved by (mean(hits . e) - c . e) e): the
+    centre c' and radius R + |c' - c| (R: the shape's bounding radius; every mirror's centre is
+    |c' - c| from c'). An axis along the view (a hidden depth) is not mirrored: the hit rays bound its near side.
+    """
+    c = np.asarray(shape.center_m, dtype=float)
+    frame = shape.rotation.T   # rows: the shape's axes in the world frame
+    view = np.asarray(origin, dtype=float) - c
+    view = view / max(float(np.linalg.norm(view)), 1e-9)
+    new = c.copy()
+    mirrored = []
+    for i, a in enumerate(axes):
+        if (a.status == "unbounded" or a.source in ("prior", "size bound")) and abs(float(frame[i] @ view)) < ACROSS_COS:
+            new += frame[i] * (float(np.mean(hits @ frame[i])) - float(c @ frame[i]))
+            mirrored.append(i)
+    return new, float(shape.bounding_radius_m) + float(np.linalg.norm(new - c)), tuple(mirrored)
+
+
+def holds(outer, inner, seed: int, n: int = 2000) -> float:
+    """Share of ``inner``'s volume inside ``outer`` (``n`` points uniform in ``inner``, seeded)."""
+    return float(np.mean(outer.contains(sample_interior(inner, n, np.random.default_rng(seed)))))
+
+
+def whole_scans(rays: np.ndarray, max_hits: int) -> np.ndarray:
+    """Indices (ascending) of the rows of ``rays`` (rows of ``NCOL``) in the newest whole scans (sensor index,
+    scan key) whose rows number at most ``max_hits``; at least the newest scan."""
+    _, scan, counts = np.unique(rays[:, [1, NCOL - 1]], axis=0, return_inverse=True, return_counts=True)
+    scan = scan.reshape(-1)
+    newest = np.full(len(counts), -np.inf)
+    np.maximum.at(newest, scan, rays[:, 0])
+    order = np.argsort(-newest, kind="stable")
+    keep = np.cumsum(counts[order]) <= max_hits
+    keep[0] = True
+    return np.flatnonzero(np.isin(scan, order[keep]))

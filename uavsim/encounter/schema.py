@@ -283,6 +283,13 @@ class ShapeFittingConfig(_Model):
     of the obstacle class; ``uavsim.encounter.ray_fitting``); a track the
     rays give no fit (e.g. one only a radar sees: its returns are not rays
     with a known beam) keeps the point fit of its returns.
+
+    Size prior per obstacle class (``"rays"`` only): a track whose speed is
+    at most ``stationary_speed_mps`` is a structure (building, tower, mast:
+    ``max_semi_axis_stationary_m``, default 60 m, half the 120 m height
+    ceiling of small-UAS operations, so a structure reaching through the
+    whole flight band is held), a faster one an aircraft
+    (``max_semi_axis_m``, default 5 m: a 10 m span).
     """
 
     enabled: Bool = F(True)
@@ -297,6 +304,8 @@ class ShapeFittingConfig(_Model):
     max_range_m: Num = F(80.0, lo=0.0, lo_open=True)  # tracks farther from the aircraft are not fitted
     fitter: Literal[FITTERS] = F("points", added="0.3")
     max_semi_axis_m: Num = F(5.0, lo=0.0, hi=500.0, lo_open=True, added="0.3")  # "rays" only: size prior
+    max_semi_axis_stationary_m: Num = F(60.0, lo=0.0, hi=500.0, lo_open=True, added="0.3")  # of a stationary track
+    stationary_speed_mps: Num = F(2.0, lo=0.0, hi=100.0, added="0.3")  # a track this slow is a structure
 
 
 PLANNER_KINDS = ("potential_field", "predictive", "velocity_obstacle", "none")
