@@ -42,7 +42,10 @@ sigma + ``ASSOCIATION_SLACK_M``: rays of another obstacle, or moved with a
 wrong track velocity), else **unbounded** (some semi-axis the data bound
 only by the obstacle class's size prior or the size bound: the rays cannot
 say where the obstacle ends), else **bounded** (every axis observed or
-bounded by the free space the rays crossed).
+bounded by the free space the rays crossed). ``ray_fits_own_hits_out``
+counts the ray fits whose safe shape lets out more than 1 - ``OWN_HITS_MIN``
+of their own hits by more than 3 sigma (``own_hits_held``): a fitter error
+whatever the case.
 """
 
 from __future__ import annotations
@@ -74,6 +77,7 @@ SPURIOUS_M = 10.0
 ASSOCIATION_SHARE = 0.1  # a ray fit with more of its hits off the true solid is an association error
 ASSOCIATION_SLACK_M = 0.3  # ... off by more than 3 x its range sigma + this [m]
 CAUSES = ("bounded", "unbounded", "association")
+OWN_HITS_MIN = 0.9  # a ray fit holding less of its own hits (own_hits_held) is counted in ray_fits_own_hits_out
 LIDAR = {"name": "lidar_nose", "preset": "lw20c_lidar_thesis", "mount": "lidar_nose"}
 
 
@@ -133,6 +137,19 @@ def fit_cause(fit, obstacle, t_s: float, interior: np.ndarray) -> tuple[str, flo
     return "bounded", off
 
 
+def own_hits_held(fit) -> float:
+    """Share of a ray fit's own hits (``hits_m``) inside its safe shape once pulled 3 x its range sigma towards
+    the shape's centre (a shape that lets its own returns out by more than the noise cannot hold the obstacle
+    they lie on: the fitter's error, whatever the data); nan for a point fit."""
+    hits = getattr(fit, "hits_m", None)
+    if hits is None or not len(hits) or not hasattr(fit, "safe"):
+        return math.nan
+    c = np.asarray(fit.shape.center_m, dtype=float)
+    d = hits - c
+    n = np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    return float(np.mean(fit.shape.contains(c + d * np.maximum(1.0 - 3.0 * fit.range_sigma_m / n, 0.0))))
+
+
 def score_fits(world, fit_log, prior_radius_m: float, seed: np.random.SeedSequence) -> list[dict[str, Any]]:
     """Coverage of the true obstacle by each distinct fit of ``fit_log`` (see the module docstring)."""
     rows, seen = [], set()
@@ -152,7 +169,7 @@ def score_fits(world, fit_log, prior_radius_m: float, seed: np.random.SeedSequen
         pts = true_interior(world.obstacles[i], t_s, SAMPLES, rng)
         radius = max(float(fit.bounding_radius_m), prior_radius_m)
         cause, off = fit_cause(fit, world.obstacles[i], t_s, pts) if hasattr(fit, "safe") else ("points", math.nan)
-        rows.append({"cause": cause, "hits_off_share": off,"t_s": t_s, "track_id": track_id, "spurious": False, "obstacle": i,
+        rows.append({"cause": cause, "hits_off_share": off, "own_hits_held": own_hits_held(fit),"t_s": t_s, "track_id": track_id, "spurious": False, "obstacle": i,
                      "kind": "rays" if hasattr(fit, "safe") else "points",
                      "coverage": float(np.mean(fit.shape.contains(pts))),
                      "planner_coverage": float(np.mean(np.linalg.norm(pts - c, axis=1) <= radius)),
@@ -240,6 +257,7 @@ def summarise(flights: list[dict[str, Any]], **labels) -> dict[str, Any]:
            "cpu_s_mean": float(cpu.mean()), "cpu_s_median": float(np.median(cpu)),
            "fitting_s_mean": float(np.mean([fl["fitting_s"] for fl in flights])),
            "bad_fits": sum(fl["n_bad_fits"] for fl in flights)}
+    row["ray_fits_own_hits_out"] = sum(f.get("own_hits_held", 1.0) < OWN_HITS_MIN for f in fits if f["kind"] == "rays")
     for cause in CAUSES:   # the ray fits by case (module docstring): held share and its Wilson interval
         sub = [f for f in fits if f.get("cause") == cause]
         k = sum(f["coverage"] >= 0.95 for f in sub)
@@ -305,7 +323,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, encounters: int
             "collisions", "rs_breaches", "cpu_s_mean", "fitting_s_mean"]
     rep.table(rows, cols, caption="Per encounter set and fitter (coverage: of the true volume by each distinct fit "
               "the loop stored; planner: by the sphere the planner is given)")
-    cause_cols = ["set", "fitter", "ray_fits"] + [f"{c}_{x}" for c in CAUSES for x in ("fits", "share", "lo", "hi",
+    cause_cols = ["set", "fitter", "ray_fits", "ray_fits_own_hits_out"] + [f"{c}_{x}" for c in CAUSES for x in ("fits", "share", "lo", "hi",
                                                                                      "planner_share")]
     rep.table([r for r in rows if r["fitter"] == "rays"], cause_cols,
               caption="The ray fits by case: bounded (every axis observed or bounded by free space: a miss is the "
@@ -330,7 +348,7 @@ def main(argv: list[str] | None = None) -> int:
                                           "ray_fits", "ray_coverage_min", "ray_share_ge_0.95",
                                           "planner_coverage_min", "collisions", "rs_breaches", "cpu_s_mean"]))
     print(markdown_table([r for r in res["summary"] if r["fitter"] == "rays"],
-                         ["set", "ray_fits"] + [f"{c}_{x}" for c in CAUSES for x in ("fits", "share", "lo", "hi")]))
+                         ["set", "ray_fits", "ray_fits_own_hits_out"] + [f"{c}_{x}" for c in CAUSES for x in ("fits", "share", "lo", "hi")]))
     return finish(res, args.out)
 
 

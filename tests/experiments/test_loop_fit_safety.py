@@ -5,7 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from experiments.loop_fit_safety import ASSOCIATION_SLACK_M, fit_cause, outside_distance, true_interior
+from experiments.loop_fit_safety import (
+    ASSOCIATION_SLACK_M,
+    fit_cause,
+    outside_distance,
+    own_hits_held,
+    true_interior,
+)
 from uavsim.world.obstacles import Obstacle, Shape, Static
 
 
@@ -61,6 +67,25 @@ def test_outside_distance_and_the_case_of_a_ray_fit():
     off = on.copy()
     off[:2, 2] = 6.0   # 2 of 10 hits 1.5 m off the ball
     assert fit_cause(fit(off, ("data", "data", "data")), ball, 0.0, None) == ("association", 0.2)
+
+
+def test_own_hits_held_tells_a_shape_that_lets_its_returns_out():
+    """Hits on a 2 m ball's surface: a fit of that ball holds all of them within 3 sigma, one 0.2 m smaller
+    (beyond 3 x 0.05 m) none, one 0.1 m smaller (within 3 sigma) all."""
+    from types import SimpleNamespace
+
+    from uavsim.world.superellipsoid import Superellipsoid
+
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal((500, 3))
+    hits = 2.0 * u / np.linalg.norm(u, axis=1, keepdims=True) + [5.0, 0.0, 0.0]
+
+    def fit(r):
+        return SimpleNamespace(hits_m=hits, range_sigma_m=0.05, safe=object(),
+                               shape=Superellipsoid(r, r, r, 1.0, 1.0, 1.0, (5.0, 0.0, 0.0)))
+
+    assert own_hits_held(fit(2.0)) == 1.0 and own_hits_held(fit(1.9)) == 1.0 and own_hits_held(fit(1.8)) == 0.0
+    assert math.isnan(own_hits_held(SimpleNamespace(center_m=(0.0, 0.0, 0.0))))
 
 
 @pytest.mark.slow
