@@ -16,9 +16,12 @@ member (tests/sensors/devices/test_laser_group.py).
 ``sink(sensor_id, t_s (n,), origins (n, 3), directions (n, 3))`` given each
 ray cast that found no return within max_range_m (the safe shape fitter's
 free space, ``uavsim.encounter.ray_fitting``); it draws nothing, so the
-detections are the same with or without it. Rays the cull drops (and the
-ticks the compiled loop runs without calling ``tick``) are not given: they
-can reach no geom, so they pass far from every obstacle.
+detections are the same with or without it. Rays the cull drops are given
+too: they reach no geom within max_range_m, so they are exact misses, and
+a near miss is free space just beside an obstacle (for a ball, its bounding
+sphere is the ball). A group with a sink must therefore see every tick:
+``uavsim.encounter.closed_loop`` gives the compiled loop no ``quiet_test``
+for it.
 """
 
 from __future__ import annotations
@@ -128,23 +131,28 @@ class LaserGroupHook:
         rot, rays = self._rot, self._rays
         mask = laser_tick_geometry(t_s, t0, t1, prev_q, cur_q, self._table, self._cull, self._planes,
                                    self._spheres, self._boxes, self._movers, rot, rays)
+        sink = self.miss_sink
         if mask <= 0:
             if mask < 0:
                 runner.pose_floats_at(t_s)  # raises: t_s outside the last physics step
-            for h in self.hooks:
+            for n, h in enumerate(self.hooks):
                 h.n_measurements += 1
+                if sink is not None:
+                    sink(h.sensor.sensor_id, np.array([t_s]), rays[n, :3].copy()[None], rays[n, 3:].copy()[None])
             return []
         world, ray = self.world, self._ray
         out: list[Detection] = []
         for n, (hook, sen, rmin, rmax) in enumerate(self._members):
             hook.n_measurements += 1
-            if not mask >> n & 1:
-                continue  # no geom's bounding sphere or plane within reach: a miss (exact)
+            if not mask >> n & 1:   # no geom's bounding sphere or plane within reach: a miss (exact)
+                if sink is not None:
+                    sink(sen.sensor_id, np.array([t_s]), rays[n, :3].copy()[None], rays[n, 3:].copy()[None])
+                continue
             o, d = rays[n, :3].copy(), rays[n, 3:]
             dist, gid = ray(o, d, t_s, unit=True)
             if not (rmin <= dist <= rmax):
-                if dist > rmax and self.miss_sink is not None:
-                    self.miss_sink(sen.sensor_id, np.array([t_s]), o[None], d[None].copy())
+                if dist > rmax and sink is not None:
+                    sink(sen.sensor_id, np.array([t_s]), o[None], d[None].copy())
                 continue
             pose = SensorPose(o, rot.reshape(3, 3) @ hook.R_body_sensor, _ZERO3)
             out.extend(sen.detection_from_range(t_s, dist, gid, pose, world))

@@ -288,3 +288,35 @@ def test_a_ball_cut_off_centre_by_one_scan_plane_is_held_by_the_planners_sphere(
         assert np.all(np.linalg.norm(ball - a.center_m, axis=1) <= a.bounding_radius_m)
     held = sorted(float(np.mean(a.shape.contains(ball))) for ball in balls)
     assert held[0] < 0.5 < 0.95 <= held[1]     # the shape holds one of the two: the data cannot tell which
+
+
+def test_with_the_rays_fitter_every_laser_tick_reaches_the_miss_sink():
+    """With ``fitter = "rays"`` the laser group has a miss sink and so no quiet test: the compiled loop runs
+    no laser tick by itself, and each tick of each laser is a hit or a miss the fitter keeps. With
+    ``"points"`` the quiet test stays (the points flight as before)."""
+    from uavsim.encounter.closed_loop import build
+
+    base = scenario_to_dict(load_scenario(SCEN / "standard.toml"))
+    base["duration_s"] = 2.0
+    ticks = {}
+    for fitter in ("points", "rays"):
+        d = copy.deepcopy(base)
+        d["shape_fitting"]["fitter"] = fitter
+        world, runner, loop, _ = build(scenario_from_dict(d), record=False)
+        group = next(h for h in loop.hooks if type(h).__name__ == "LaserGroupHook")
+        cb = next(h.callback for h in runner._hooks if h.name == group.name)
+        ticks[fitter] = (hasattr(cb, "quiet_test"), group)
+        if fitter == "rays":
+            assert group.miss_sink is not None
+            sink, got = group.miss_sink, []
+
+            def counting(sid, t, o, dd, sink=sink, got=got):
+                got.append(len(t))
+                sink(sid, t, o, dd)
+
+            group.miss_sink = counting
+            runner.run()
+            n_cast = sum(h.n_measurements for h in group.hooks)
+            assert n_cast >= len(group.hooks) * int(2.0 * group.hooks[0].sensor.config.rate_hz) - 2
+            assert sum(got) == n_cast   # nothing within the lasers' reach in the first 2 s: every tick a miss
+    assert ticks["points"][0] and not ticks["rays"][0]

@@ -151,6 +151,12 @@ class ClosedLoop:
             self.fusion = FusionStage(tc.fusion, tc.fusion_radius_m, self.tracker,
                                       timer.wrap("tracking", self.tracker.update))
         self.hooks = sensor_hooks(self.sensors, world)
+        self.rays: Any = None   # uavsim.encounter.ray_fitting.RayFitting with fitter = "rays"
+        if s.shape_fitting.enabled and s.shape_fitting.fitter == "rays":
+            # imported here: its compiled kernels (fast-path family "rays") are then registered only when used;
+            # made before the hooks are added: a laser group with a miss sink must see every tick
+            from uavsim.encounter.ray_fitting import RayFitting
+            self.rays = RayFitting(s.shape_fitting, self.sensors, self.hooks, self.fit_seed)
         for hook in self.hooks:
             runner.add_hook(hook.name, hook.rate_hz, self._sensor_tick(hook))
         if self.fusion is not None:
@@ -162,11 +168,6 @@ class ClosedLoop:
         if s.shape_fitting.enabled:
             self._fit_cfg = FitConfig(max_points=s.shape_fitting.max_points, max_nfev=s.shape_fitting.max_nfev)
         self.fit_log: list[tuple[float, int, Any]] = []   # every fit stored: (t_s, track id, fit)
-        self.rays: Any = None   # uavsim.encounter.ray_fitting.RayFitting with fitter = "rays"
-        if s.shape_fitting.enabled and s.shape_fitting.fitter == "rays":
-            # imported here: its compiled kernels (fast-path family "rays") are then registered only when used
-            from uavsim.encounter.ray_fitting import RayFitting
-            self.rays = RayFitting(s.shape_fitting, self.sensors, self.hooks, self.fit_seed)
 
     # ------------------------------------------------------------ sensors
     def _sensor_tick(self, hook: DetectionHook) -> Callable[[float, Runner], None]:
@@ -191,7 +192,9 @@ class ClosedLoop:
             else:
                 track(dets)
 
-        if hasattr(hook, "quiet_test"):   # the compiled loop runs the ticks that see nothing (no detections)
+        if hasattr(hook, "quiet_test") and getattr(hook, "miss_sink", None) is None:
+            # the compiled loop runs the ticks that see nothing (no detections; with a miss sink their
+            # misses are data, so every tick comes here)
             tick.quiet_test = hook.quiet_test()
         return tick
 

@@ -12,11 +12,11 @@ unbounded). This module keeps the rays and fits them per track:
   the points the ``"points"`` fitter uses) and their misses, given by the
   devices' ``miss_sink`` (``LaserGroupHook``, ``Lidar``): each ray cast that
   found no return within the sensor's reach, with its origin and direction in
-  the world frame. Laser ticks whose rays can reach no geom are culled inside
-  the compiled loop kernel (``uavsim.flight.loop_kernel``) and in
-  ``LaserGroupHook.tick`` and never reach Python: such a ray enters no geom's
-  bounding sphere, so it passes far from every obstacle and carries no
-  constraint for any track (a track on a real obstacle). Radar returns are not
+  the world frame. The laser rays the group's exact cull drops (they enter no
+  geom's bounding sphere within reach) are misses too, and given: a near miss
+  is free space just beside the obstacle (a ball's bounding sphere is the
+  ball). With a sink the laser group therefore sees every tick (the compiled
+  loop runs no quiet laser tick for it). Radar returns are not
   rays with a known beam (their angle error, degrees, would make the ray up to
   the return a wrong free-space constraint): they are not fitted here, and a
   track only a radar sees keeps the closed loop's point fit. Rangefinders with a cone

@@ -274,3 +274,41 @@ def test_laser_group_miss_sink_gives_the_misses_cast_and_leaves_the_detections_a
         assert abs(np.linalg.norm(d[0]) - 1.0) < 1e-12
         dist, _ = rc.ray(o[0], d[0], float(t[0]), unit=True)
         assert not dist <= 100.0   # no return within the LW20/C's reach
+
+
+def test_laser_group_miss_sink_gets_the_culled_rays_too_and_every_tick_gives_a_hit_or_a_miss():
+    """The rays the exact cull drops are misses (no geom within reach), and the sink gets them: with a
+    ball beside the beam (its bounding sphere is the ball, so a near miss is culled, not cast) every tick
+    of every laser is either a detection or a miss, and the culled misses pass the ball within metres."""
+    from uavsim.encounter.closed_loop import build
+    from uavsim.encounter.components import sensor_models
+    from uavsim.encounter.scenario import scenario_from_dict, scenario_to_dict
+
+    d = scenario_to_dict(load_scenario(SCEN / "standard.toml"))
+    ob = d["obstacles"][0]
+    d["obstacles"] = [{**ob, "name": "ball", "position_m": [28.0, 25.0, 100.0], "velocity_mps": [0.0, 0.0, 0.0],
+                       "shape": {**ob["shape"], "radius_m": 3.0}}]
+    s = scenario_from_dict(d)
+    world, runner, _, _ = build(s, record=False)
+    sens = sensor_models(s, [np.random.default_rng(k) for k in range(len(s.sensors))])
+    group = LaserGroupHook([x for x in sens if x.sensor_id.startswith("laser")], world)
+    misses = []
+    group.miss_sink = lambda sid, t, o, dd: misses.append((sid, float(t[0]), o[0].copy(), dd[0].copy()))
+    n_det = n_ticks = 0
+    for _ in range(800):
+        runner.step()
+        t0, t1 = runner.step_endpoints()[:2]
+        for t in np.arange(np.ceil(t0 * 388.0), np.floor(t1 * 388.0) + 1) / 388.0:
+            n_det += len(group.tick(float(t), runner))
+            n_ticks += 1
+    n_lasers = len(group.hooks)
+    assert n_det > 10 and n_det + len(misses) == n_ticks * n_lasers
+    centre = np.array([28.0, 25.0, 100.0])
+    near = []
+    for _sid, t, o, dd in misses:
+        along = float((centre - o) @ dd)
+        near.append(float(np.linalg.norm(centre - o - max(0.0, min(along, 100.0)) * dd)))
+        dist, _ = world.raycaster.ray(o, dd, t, unit=True)
+        assert not dist <= 100.0
+    near = np.array(near)
+    assert np.any((near > 3.0) & (near < 4.0))   # culled rays that pass within 1 m of the ball's surface
