@@ -43,7 +43,15 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    grazing top or bottom face were 10-30 % short without it); the exponents
    become p + z sigma_p, r + z sigma_r (a
    superellipsoid with larger exponents and the same axes contains the
-   smaller-exponent one).
+   smaller-exponent one). Where free space cannot give every axis its
+   margin, the axes most across the line of sight come first
+   (``_across_first``): the two most across it (the seen face's width and
+   height, which the silhouette measures) take the largest common share of
+   their margins free space gives both, then each axis, in that order, what
+   more it can. (In index order a depth margin on the far side, taken
+   first, ran into the misses past the back edge exactly where a margin of
+   the face's height would, and left the face short: plates seen face-on
+   from 15-18 deg covered 0.83-0.93.)
 4. **Unobserved axes** are grown on the sides the hits do not reach (the far
    side of a hidden depth), keeping the seen face in place, up to the prior
    size limit ``max_semi_axis_m`` (or ``size_bounds_m[1]`` without one) or
@@ -68,8 +76,13 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    ``miss_tolerance_sigmas`` x sigma (a miss over its whole length, a hit ray
    up to 3 sigma before its return; ``ray_penetration_m``, an upper bound of
    the depth, tested at 0.85 of the tolerance for its sampling). An estimate
-   entered deeper (its free-space rows are soft) is first shrunk (down to
-   0.6 x) until none is; failing that the base is the box of the hits (in
+   entered deeper (its free-space rows are soft) is first thinned along the
+   line of sight (its axis within 45 deg of the view, down to 0.25 x, the
+   seen face kept: the extent the rays measure least, and the one the misses
+   past a grazing face's back edge cut), then shrunk about its centre (down
+   to 0.6 x) until none is (shrinking about the centre alone also cut the
+   face's width and height: a 9.6 m wide slab 1.5 m deep seen from 14 deg
+   above fitted 9.0 m wide, coverage 0.6-0.8); failing that the base is the box of the hits (in
    the estimate's yaw, the hits' principal axis or the line of sight; the
    estimate's or rounder exponents; up to 0.6 x), e.g. a bar seen from above
    fitted as a disc. Each observed axis's margin is tried whole and
@@ -92,6 +105,7 @@ from sensors.shapes.fitting import fit_superellipsoid
 from sensors.shapes.rays import RaySet, border_silhouette
 from sensors.shapes.safe_steps import (
     _DENSE,
+    _across_first,
     _axis_gaps,
     _Constraints,
     _entry,
@@ -100,6 +114,7 @@ from sensors.shapes.safe_steps import (
     _margins,
     _shape,
     _surface,
+    _thin_along_view,
     _turned_sizes,
 )
 from uavsim.world.superellipsoid import Superellipsoid, superellipsoid_volume
@@ -177,6 +192,7 @@ class SafeFit:
     n_misses: int
 
 
+DEPTH_AXIS_COS = math.cos(math.radians(45.0))  # an axis within 45 deg of the line of sight is its depth
 SEEN_FROM_INSIDE_MAX = 0.1  # share of hits an along-beam estimate may see from inside (noise: ~0.1 %)
 
 
@@ -295,7 +311,14 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     cons.keep_near(center, yaw, reach + 1e-6)
     # misses are constraints on the estimate too: one entered deeper than the tolerance (its free-space
     # rows are soft) is shrunk until none is; failing that, the margins may at least not make it worse
+    depth_k = -1
     if cons.depth(center, yaw, sizes, exps) > cons.test_tol:
+        # first the extent along the line of sight alone, its seen face kept (module docstring, step 6)
+        thinned = _thin_along_view(cons, center, rot, yaw, sizes, exps, view, far, DEPTH_AXIS_COS,
+                                   hits + 3.0 * sigma * rays.directions[h])
+        if thinned is not None:
+            depth_k, (center, sizes) = 0, thinned
+    if depth_k < 0 and cons.depth(center, yaw, sizes, exps) > cons.test_tol:
         shrink = np.linspace(0.98, 0.6, 20)
         k = cons.first_ok([center] * len(shrink), yaw, [sizes * f for f in shrink], [exps] * len(shrink), batch=5)
         if k >= 0:
@@ -313,9 +336,10 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
                 far[far == 0] = 1.0
             else:
                 cons.test_tol = cons.depth(center, yaw, sizes, exps) + 1e-9
-        grown = sizes + np.where(observed, add, 0.0)
+    grown = sizes + np.where(observed, add, 0.0)
     est_center, base_yaw = center.copy(), yaw  # the base the margins grow (the estimate, or the hits' box)
-    center, out, safe_exps = _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exps)
+    center, out, safe_exps = _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exps,
+                                      order=_across_first(view, rot))
     # unobserved axes: grow the sides the hits do not reach, up to free space or the size limit
     axes = []
     base_surface = _surface(est_center, sizes, exps, base_yaw)
@@ -383,7 +407,7 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
         target = np.where(observed, np.maximum(out, grown), out)
         if np.any(target > out):
             center, out, safe_exps = _margins(cons, center, rot, yaw, out, target, observed, far, safe_exps,
-                                              safe_exps)
+                                              safe_exps, order=_across_first(view, rot))
     # the final check, sampled densely (a long grazing chord can slip between the search's samples): a
     # shape still entered deeper than the tolerance is shrunk about its centre until none is
     entered = cons.depth(center, yaw, out, safe_exps, samples=_DENSE[0], refine=_DENSE[1])

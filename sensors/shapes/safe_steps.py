@@ -121,17 +121,49 @@ def _local(points, center, yaw):
     return np.column_stack([v[:, 0] * c + v[:, 1] * s, -v[:, 0] * s + v[:, 1] * c, v[:, 2]])
 
 
+def _across_first(view, rot) -> list[int]:
+    """The local axes ordered from the most across the line of sight to the most along it (``view``: from the
+    shape to the sensor, ``rot``: the shape's frame): the order in which the observed axes take their
+    margins (step 3) when free space cannot give all of them theirs."""
+    cos_view = np.abs((view / (np.linalg.norm(view) + 1e-12)) @ rot)
+    return [int(j) for j in np.argsort(cos_view, kind="stable")]
+
+
+def _thin_along_view(cons, center, rot, yaw, sizes, exps, view, far, min_cos: float, inner):
+    """An estimate free space enters, thinned along the line of sight only (step 6): its axis most along
+    ``view`` (if within acos(``min_cos``) of it) scaled down to 0.25 x, the face towards the sensor kept
+    in place -> (centre, sizes) of the largest rung no ray enters too deep, or None. A rung must hold
+    at least 0.9 x the share of ``inner`` (the hits, pushed 3 sigma on along their beams: inside the
+    obstacle) the estimate holds: the kept face is the one the rays saw only if the estimate's near face
+    lies at the hits (an estimate too large all round would be thinned into the space before them)."""
+    d_ax = _across_first(view, rot)[-1]
+    if abs(view @ rot[:, d_ax]) < min_cos * np.linalg.norm(view):
+        return None
+    thin = np.exp(np.linspace(math.log(0.95), math.log(0.25), 15))
+    cand_c = [center - rot[:, d_ax] * far[d_ax] * (1.0 - f) * sizes[d_ax] for f in thin]
+    cand_s = [np.where(np.arange(3) == d_ax, sizes * f, sizes) for f in thin]
+    need = 0.9 * float(np.mean(_shape(center, yaw, sizes, exps).contains(inner)))
+    keep = [j for j in range(len(thin)) if np.mean(_shape(cand_c[j], yaw, cand_s[j], exps).contains(inner)) >= need]
+    if not keep:
+        return None
+    k = cons.first_ok([cand_c[j] for j in keep], yaw, [cand_s[j] for j in keep], [exps] * len(keep), batch=5)
+    return (cand_c[keep[k]], cand_s[keep[k]]) if k >= 0 else None
+
+
 _LADDER = [(1.0, False), (1.0, True), (0.75, False), (0.75, True), (0.5, False), (0.5, True), (0.25, False),
            (0.25, True), (0.0, False)]  # (share of the margin, on the far side only) in order of preference
 
 
-def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exps):
+def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exps, order=None):
     """Step 3 with step 6: the observed axes' margins that let no ray in (module docstring).
 
-    Each axis's margin add = grown - sizes is tried whole and symmetric, whole on the far side (the seen
-    face stays, the far one moves 2 add), then scaled back (``_LADDER``), one axis at a time; the
-    exponent margin is dropped if the estimate with it already lets a ray in. Returns (centre, sizes,
-    exponents)."""
+    All margins add = grown - sizes together first; failing that, the observed axes (two or more) get
+    the largest common share of theirs (0.75, 0.5, 0.25) free space lets in, symmetric but for the last
+    axis of ``order`` (default 0, 1, 2; ``fit_rays`` passes the axes most across the line of sight
+    first, so the last is the depth), on its far side; then each axis in ``order`` takes more if it
+    can: its margin whole and symmetric, whole on the far side (the seen face stays, the far one moves
+    2 add), then scaled back (``_LADDER``); the exponent margin is dropped if the estimate with it
+    already lets a ray in. Returns (centre, sizes, exponents)."""
     add_full = grown - sizes
 
     def cand(lam, one):
@@ -147,12 +179,31 @@ def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exp
     if first < 0:
         safe_exps = exps.copy()  # the exponent margin itself lets a ray in: the estimate's exponents
     lam[:] = 0.0
-    for i in np.flatnonzero(observed):
+    # the share of every observed axis's margin free space gives them all at once (the last axis of the
+    # order, the one most along the line of sight, on its far side: the hits bound its seen face): each keeps
+    # it at least, then takes what more it can (greedy alone, the first axis could take all the room)
+    seq = list(range(3) if order is None else order)
+    floor = 0.0
+    if np.sum(observed) >= 2:
+        common = [sh for sh, fo in _LADDER if not fo and 0.0 < sh < 1.0]
+        last = np.arange(3) == seq[-1]
+        placed = [cand(np.where(observed, sh, 0.0), last) for sh in common]
+        k = cons.first_ok([p[0] for p in placed], yaw, [p[1] for p in placed], [safe_exps] * len(placed))
+        if k >= 0:
+            floor, one = common[k], last
+    lam = np.where(observed, floor, 0.0)
+    for i in seq:
+        if not observed[i]:
+            continue
         cands = []
         for share, far_only in _LADDER:
+            if share < floor or (share == floor and not far_only):
+                break
             lv, ov = lam.copy(), one.copy()
             lv[i], ov[i] = share, far_only
             cands.append((lv, ov))
+        if not cands:
+            continue
         placed = [cand(lv, ov) for lv, ov in cands]
         k = cons.first_ok([p[0] for p in placed], yaw, [p[1] for p in placed], [safe_exps] * len(placed))
         if k >= 0:

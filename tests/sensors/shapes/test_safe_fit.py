@@ -348,3 +348,79 @@ def test_a_cold_along_beam_estimate_that_sees_its_hits_from_outside_is_kept():
     inside = sf._seen_from_inside(fit.estimate, O[hits] + D[hits] * R[hits, None], D[hits], 0.2)
     assert float(np.mean(fit.shape.contains(pts))) >= 0.95 and inside <= sf.SEEN_FROM_INSIDE_MAX
     assert np.linalg.norm(np.asarray(fit.estimate.center_m) - centre) < 0.1
+
+
+def _face_on(truth, el_deg, off_deg=1.0):
+    """A sensor 60 m off ``truth`` along its local x axis (azimuth off by ``off_deg``), ``el_deg`` above."""
+    el, az = math.radians(el_deg), truth.yaw_rad + math.radians(off_deg)
+    return np.array(truth.center_m) + 60 * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az),
+                                                     math.sin(el)])
+
+
+@pytest.mark.parametrize("sizes, exps, el_deg, pattern, ratio, seeds", [
+    ((1.72, 4.33, 1.17), (3.2, 2.9), -16.7, "azel", 2.0, range(3)),
+    ((3.26, 4.67, 0.59), (6.7, 4.7), -15.3, "gnomonic", 1.0, range(3, 6)),
+])
+def test_a_plate_seen_face_on_from_below_keeps_its_face_margins_before_its_depth(sizes, exps, el_deg, pattern, ratio,
+                                                                                 seeds):
+    # a wide plate seen face-on from 15-17 deg below (sigma 0.2): its bottom face makes the depth "observed", and
+    # a depth margin on the far side runs into the misses under the back edge exactly where a lower bottom would:
+    # free space cannot give both. The axes across the line of sight (the face's width and height, which the
+    # silhouette measures) take their margins first; with the axes in index order (depth first) seed 1 of the
+    # first plate covered 0.83 and seed 4 of the second 0.91
+    truth = Superellipsoid(*sizes, exps[0], exps[0], exps[1], center_m=(0.0, 0.0, 100.0), yaw_rad=0.3)
+    origin = _face_on(truth, el_deg)
+    for seed in seeds:
+        d, r = cast_beams(truth, origin, 200, 0.2, np.random.default_rng(seed), pattern, ratio)
+        fit = fit_rays(origin, d, r, 200.0, FitConfig(range_sigma_m=0.2), SafetyConfig(max_semi_axis_m=5.0))
+        assert score_shapes(truth, fit.shape, 20000, 0).coverage >= 0.95, seed
+        assert fit.max_penetration_m <= 3.0 * 0.2
+
+
+def test_margin_order_puts_the_axes_across_the_line_of_sight_first():
+    from sensors.shapes.safe_fit import _across_first
+
+    rot = np.eye(3)
+    assert _across_first(np.array([60.0, 1.0, -18.0]), rot) == [1, 2, 0]  # face-on along x from below
+    assert _across_first(np.array([0.0, -60.0, 5.0]), rot) == [0, 2, 1]
+    c, s = math.cos(0.3), math.sin(0.3)
+    turned = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    assert _across_first(turned @ np.array([0.0, 60.0, 20.0]), turned) == [0, 2, 1]
+
+
+def test_an_estimate_too_deep_for_the_free_space_is_thinned_along_the_view_not_across_it():
+    # a 9.6 m wide, 1.5 m deep slab seen face-on from 13.6 deg above (gnomonic grid, sigma 0.2): the estimate's
+    # depth is too long (the misses over the top face's back edge enter it). Shrinking the estimate about its
+    # centre also cut its width and height below the face the rays saw (main: seeds 7 and 12 at azimuth
+    # +1.24 deg covered 0.77 and 0.60; with the margins across the view first but that shrink, seeds 4, 5, 6
+    # at -1 deg covered 0.44, 0.42, 0.90); the depth along the view alone is thinned first, the seen face kept
+    truth = Superellipsoid(0.74, 4.80, 0.93, 7.8, 7.8, 4.9, center_m=(0.0, 0.0, 100.0), yaw_rad=0.3)
+    for off, seed in ((1.24, 7), (1.24, 12), (-1.0, 4), (-1.0, 5), (-1.0, 6)):
+        origin = _face_on(truth, 13.6, off)
+        d, r = cast_beams(truth, origin, 200, 0.2, np.random.default_rng(seed), "gnomonic", 1.0)
+        fit = fit_rays(origin, d, r, 200.0, FitConfig(range_sigma_m=0.2), SafetyConfig(max_semi_axis_m=5.0))
+        assert score_shapes(truth, fit.shape, 20000, 0).coverage >= 0.95, (off, seed)
+        assert fit.max_penetration_m <= 3.0 * 0.2
+        # the width (across the view) is at least the truth's: the seen face was not shrunk
+        assert np.max(fit.shape.sizes_m[:2]) >= 4.8, (off, seed)
+
+
+@pytest.mark.parametrize("sizes, exps, el_deg, sigma, pattern, seeds", [
+    # a 4.8 x 1.4 m footprint of elliptic section, 6.3 m tall, seen face-on from 8 and 16 deg above: main covered
+    # 0.949, 0.926 (sigma 0.07) and 0.916, 0.918 (sigma 0.2)
+    ((0.70, 2.39, 3.17), (1.0, 6.7), 8.0, 0.07, "gnomonic", (4, 5)),
+    ((0.70, 2.39, 3.17), (1.0, 6.7), 8.0, 0.2, "gnomonic", (5,)),
+    ((0.70, 2.39, 3.17), (1.0, 6.7), 16.0, 0.2, "gnomonic", (1,)),
+    # a deep block (depth / width 2.6) seen from 14 deg above: with the face's axes taking their margins whole
+    # first and the depth what was left, seeds 7 and 8 covered 0.94 and 0.87 (its depth fitted 1.74 of 2.07 m)
+    ((2.07, 0.79, 0.95), (3.9, 2.2), 13.9, 0.2, "gnomonic", (7, 8)),
+])
+def test_free_space_shares_the_margins_among_the_axes_before_any_takes_all_of_its_own(sizes, exps, el_deg, sigma,
+                                                                                       pattern, seeds):
+    truth = Superellipsoid(*sizes, exps[0], exps[0], exps[1], center_m=(0.0, 0.0, 100.0), yaw_rad=0.3)
+    origin = _face_on(truth, el_deg)
+    for seed in seeds:
+        d, r = cast_beams(truth, origin, 200, sigma, np.random.default_rng(seed), pattern, 1.0)
+        fit = fit_rays(origin, d, r, 200.0, FitConfig(range_sigma_m=sigma), SafetyConfig(max_semi_axis_m=5.0))
+        assert score_shapes(truth, fit.shape, 20000, 0).coverage >= 0.95, seed
+        assert fit.max_penetration_m <= 3.0 * sigma
