@@ -44,14 +44,17 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    become p + z sigma_p, r + z sigma_r (a
    superellipsoid with larger exponents and the same axes contains the
    smaller-exponent one). Where free space cannot give every axis its
-   margin, the axes most across the line of sight come first
-   (``_across_first``): the two most across it (the seen face's width and
-   height, which the silhouette measures) take the largest common share of
-   their margins free space gives both, then each axis, in that order, what
-   more it can. (In index order a depth margin on the far side, taken
-   first, ran into the misses past the back edge exactly where a margin of
-   the face's height would, and left the face short: plates seen face-on
-   from 15-18 deg covered 0.83-0.93.)
+   whole margin, all observed axes first take the largest common share of
+   theirs (0.75, 0.5, 0.25) it lets in (the axis most along the line of
+   sight on its far side: the hits hold its seen face), so that no axis
+   takes all the room; then each axis, the most across the line of sight
+   first (``_across_first``: the seen face's width and height, which the
+   silhouette measures), takes what more it can. (In index order a depth
+   margin on the far side, taken first and whole, ran into the misses past
+   the back edge exactly where a margin of the face's height would, and
+   left the face short: plates seen face-on from 15-18 deg covered
+   0.83-0.93; the face's axes taken whole first left a deep block's short
+   depth without its margin.)
 4. **Unobserved axes** are grown on the sides the hits do not reach (the far
    side of a hidden depth), keeping the seen face in place, up to the prior
    size limit ``max_semi_axis_m`` (or ``size_bounds_m[1]`` without one) or
