@@ -63,8 +63,7 @@ from experiments.attribution import SENSOR_SETS
 from experiments.intervals import wilson
 from experiments.report import Report, markdown_table, study_parser, write_csv
 from experiments.results import Check, Finding, write_results
-from uavsim.encounter.closed_loop import build
-from uavsim.encounter.metrics import ObstacleTruth, compute_metrics
+from uavsim.encounter.closed_loop import build, flight_metrics
 from uavsim.encounter.scenario import load_scenario, scenario_from_dict, scenario_to_dict, seed_sequence
 from uavsim.flight.runner import SimulationError
 from uavsim.world.obstacles import Shape
@@ -194,13 +193,7 @@ def fly(config: dict[str, Any], fitter: str, seed: np.random.SeedSequence) -> di
     except SimulationError as exc:
         terminated = str(exc)
     cpu = time.process_time() - c0
-    traj = runner.log.as_dict()
-    t = traj["t_s"]
-    pos = np.stack([traj["x_m"], traj["y_m"], traj["z_m"]], axis=1)
-    centres = world.motion.positions(t) if len(s.obstacles) else np.zeros((len(t), 0, 3))
-    truths = [ObstacleTruth(o.shape, centres[:, i, :], o.name) for i, o in enumerate(s.obstacles)]
-    m = compute_metrics(t, pos, np.radians(traj["roll_deg"]), truths, s.zones, np.asarray(s.waypoints),
-                        detection_times_s=list(loop.first_detection_s))
+    m = flight_metrics(s, world, runner.log.as_dict(), loop)
     fits = score_fits(world, loop.fit_log, s.shape_fitting.prior_radius_m, seed)
     return {"collision": bool(m.collision), "breach": bool(m.collision or m.close_call),
             "min_separation_m": float(m.min_separation_m), "cpu_s": cpu,

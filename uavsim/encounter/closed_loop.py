@@ -79,7 +79,7 @@ from uavsim.encounter.components import (  # noqa: E402
     zone_policy,
 )
 from uavsim.encounter.fusion_stage import FusionStage  # noqa: E402
-from uavsim.encounter.metrics import ObstacleTruth, compute_metrics  # noqa: E402
+from uavsim.encounter.metrics import ObstacleTruth, RunMetrics, compute_metrics  # noqa: E402
 from uavsim.encounter.outputs import EncounterResult  # noqa: E402
 from uavsim.encounter.perception import track_obstacles, truth_obstacles  # noqa: E402
 from uavsim.encounter.scenario import (  # noqa: E402
@@ -344,17 +344,23 @@ def run_encounter(s: Scenario, seeds: np.random.SeedSequence | None = None, *, r
         others = sum(v for k, v in timer.seconds.items())
         timer.add("physics (mj_step + runner loop)", max(wall - others, 0.0), runner.n)
     traj = runner.log.as_dict()
-    t = traj["t_s"]
-    pos = np.stack([traj["x_m"], traj["y_m"], traj["z_m"]], axis=1)
-    centres = world.motion.positions(t) if len(s.obstacles) else np.zeros((len(t), 0, 3))
-    truths = [ObstacleTruth(o.shape, centres[:, i, :], o.name) for i, o in enumerate(s.obstacles)]
-    metrics = compute_metrics(t, pos, np.radians(traj["roll_deg"]), truths, s.zones, np.asarray(s.waypoints),
-                              detection_times_s=list(loop.first_detection_s))
+    metrics = flight_metrics(s, world, traj, loop)
     return EncounterResult(scenario=s, metrics=metrics, trajectory=traj, detections=loop.detections,
                            tracks=loop.track_rows, n_detections=loop.n_detections,
                            n_tracks=loop.tracker.n_tracks_created, sim_time_s=runner.time_s, wall_time_s=wall,
                            terminated=terminated, timing_s=dict(timer.seconds), calls=dict(timer.calls),
                            cpu_time_s=cpu, n_out_of_sequence=loop.tracker.n_out_of_sequence)
+
+
+def flight_metrics(s: Scenario, world: World, traj: dict[str, np.ndarray], loop: ClosedLoop) -> RunMetrics:
+    """The metrics of a flown encounter: its logged trajectory ``traj`` (``runner.log.as_dict()``) against the
+    true obstacles moved along their motion (``uavsim.encounter.metrics.compute_metrics``)."""
+    t = traj["t_s"]
+    pos = np.stack([traj["x_m"], traj["y_m"], traj["z_m"]], axis=1)
+    centres = world.motion.positions(t) if len(s.obstacles) else np.zeros((len(t), 0, 3))
+    truths = [ObstacleTruth(o.shape, centres[:, i, :], o.name) for i, o in enumerate(s.obstacles)]
+    return compute_metrics(t, pos, np.radians(traj["roll_deg"]), truths, s.zones, np.asarray(s.waypoints),
+                           detection_times_s=list(loop.first_detection_s))
 
 
 def run_config(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[str, Any]:
