@@ -30,7 +30,12 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    With one horizontal extent hidden, the growth of step 4 is also tried
    with that axis along the line of sight (within ``view_align_max_deg`` of
    the fitted yaw: a face's yaw is loose, and what the rays cannot see lies
-   straight behind it).
+   straight behind it). An axis across the line of sight (more than 45 deg
+   off it) is observed only if free space closes it: misses on both sides
+   (``_closed_sides``: a miss beside a face closes its width, not its height),
+   or a miss on one side and the hits' curvature along it (``_curved_along``);
+   otherwise it is hidden and grown as in step 4 (a flat face cut by a
+   pitching scan plane, a band of +-1.3 m of hits, fitted 0.8-1.1 m "observed").
 3. **Observed axes** get a coverage margin from that covariance: the
    semi-axis grows by max(a (exp(z sigma_log a) - 1) + z sigma_c, f gap)
    (sigma_c: the centre's std along the axis, z = ``coverage_sigmas``; gap:
@@ -92,6 +97,10 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    symmetric, whole on its far side, then scaled back. The final shape is
    checked with 48 + 8 samples per ray and shrunk about its centre (down to
    0.5 x) if still entered deeper than 0.95 x the tolerance. ``max_penetration_m`` reports the deepest entry left.
+7. **Own hits**: a safe shape holding less than ``OWN_HITS_MIN`` of its own
+   hits (pulled 3 sigma towards its centre) is replaced by the box of it and
+   of them (``_hold_own_hits``, as far as free space lets it): in flight 6 of
+   62 lidar shapes let their returns out, 2 all of them.
 """
 
 from __future__ import annotations
@@ -108,14 +117,20 @@ from sensors.shapes.fitting import fit_superellipsoid
 from sensors.shapes.rays import RaySet, border_silhouette
 from sensors.shapes.safe_steps import (
     _DENSE,
+    _across,
     _across_first,
     _axis_gaps,
+    _closed_sides,
     _Constraints,
+    _curved_along,
     _entry,
     _grow_hidden,
     _hits_box,
+    _hold_own_hits,
     _margins,
+    _own_hits_held,
     _shape,
+    _silhouette_rows,
     _surface,
     _thin_along_view,
     _turned_sizes,
@@ -197,6 +212,7 @@ class SafeFit:
 
 DEPTH_AXIS_COS = math.cos(math.radians(45.0))  # an axis within 45 deg of the line of sight is its depth
 SEEN_FROM_INSIDE_MAX = 0.1  # share of hits an along-beam estimate may see from inside (noise: ~0.1 %)
+OWN_HITS_MIN = 0.9  # a safe shape must hold this share of its own hits within 3 sigma (step 7)
 
 
 def _seen_from_inside(shape: Superellipsoid, hits: np.ndarray, directions: np.ndarray, sigma_m: float) -> float:
@@ -278,6 +294,11 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
         yaw = math.atan2(view[1], view[0])
         std_log[:2] = np.max(std_log[:2])
     observed = std_log < saf.observed_rel_std
+    # an axis across the view is observed only where free space closes it (module docstring, step 2)
+    closed = _closed_sides(sil5, rays, center, yaw)
+    for j in range(3):
+        if observed[j] and _across(view, yaw, j) and not np.all(closed[j]):
+            observed[j] = bool(np.any(closed[j])) and _curved_along(hits, center, yaw, view, j, sigma)
     view_yaw = None
     if observed[0] != observed[1]:
         # one horizontal extent hidden: the yaw a face shows is loose too (and biased when the exponents
@@ -422,6 +443,14 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
                 break
         else:
             entered = cons.depth(center, yaw, out, safe_exps, samples=_DENSE[0], refine=_DENSE[1])
+    if _own_hits_held(_shape(center, yaw, out, safe_exps), hits, sigma) < OWN_HITS_MIN:
+        # the shape lets its own returns out (module docstring, step 7): the box of it and of them instead
+        got = _hold_own_hits(_Constraints(rays, sigma, cons.tol), hits, center, yaw, out, safe_exps, sigma,
+                             OWN_HITS_MIN, cap)
+        if got is not None:
+            center, out, safe_exps = got
+            entered = _Constraints(rays, sigma, cons.tol).depth(center, yaw, out, safe_exps, samples=_DENSE[0],
+                                                                 refine=_DENSE[1])
     axes = [dataclasses.replace(ax, size_m=float(out[j])) for j, ax in enumerate(axes)]
     shape = _shape(center, yaw, out, safe_exps)
     estimate = est
@@ -430,28 +459,6 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     return SafeFit(shape=shape, estimate=estimate, axes=tuple(axes), fit=fit,
                    max_penetration_m=entered, time_s=time.process_time() - t0,
                    n_hits=int(np.sum(h)), n_misses=int(np.sum(~h)))
-
-
-def _silhouette_rows(sil, rho: float, weight: float):
-    """The silhouette rays as rows of the estimate: (origins, dirs, sigma) with the residual
-    weight x d / sigma = d / (sigma_q sqrt(1 + (n - 1) rho)).
-
-    A silhouette ray's edge lies uniformly in its gap (std sigma_q = gap x range / sqrt(12),
-    independent of the range noise). The n rays of one side of a scan (``border_silhouette``'s side:
-    one grid direction of the gap) bracket one edge, and an edge straight along the grid rows crosses
-    every gap at the same offset: their errors share a correlation rho (1: the edge along the grid,
-    one offset for all). n equicorrelated rows carry the information of n / (1 + (n - 1) rho)
-    independent ones; scaling each row's sigma by sqrt(1 + (n - 1) rho) gives the side that
-    information (generalised least squares with the equicorrelated covariance, to the side's mean).
-    ``weight`` (``FitConfig.silhouette_weight``, which the residual multiplies in) is divided out.
-    """
-    so, sd, _, side, sq = sil
-    if len(so) == 0:
-        return so, sd, sq
-    _, inv, cnt = np.unique(side, return_inverse=True, return_counts=True)
-    n = cnt[inv.reshape(-1)].astype(float)
-    eff = np.maximum(sq, 1e-6) * np.sqrt(1.0 + (n - 1.0) * rho)
-    return so, sd, eff * (weight if weight > 0 else 1.0)
 
 
 class OnlineRayFitter:

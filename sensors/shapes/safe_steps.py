@@ -213,6 +213,7 @@ def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exp
 
 
 _SURFACE_DIRS = _fibonacci_sphere(200)
+_DEPTH_COS = math.cos(math.radians(45.0))  # an axis within 45 deg of the line of sight is its depth
 _DENSE = (48, 8)  # samples and refinements per ray of the final check (the search uses 10 + 6 or 6 + 4)
 
 
@@ -319,3 +320,131 @@ def _grow_hidden(cons, points, center, yaw, sizes, exps, i, cap, steps, front=0.
             break
     k, (c2, s2) = best
     return c2, s2, exps, k == 0, yaw, k >= 0
+
+
+def _closed_sides(sil5, rays: RaySet, center, yaw) -> np.ndarray:
+    """(3, 2) bool: local axis j is closed by free space on its + side ([j, 0]) / - side ([j, 1]) (step 2).
+
+    Each silhouette ray (``border_silhouette`` with sides: the bisector of a miss and its hit) is paired with
+    the nearest hit of its own scan to its line; the offset from that hit to the ray, across the beam, points
+    from the obstacle into the free space the miss crossed. It closes every local axis carrying at least half
+    of that offset, on the offset's side: a miss beside a face closes the face's width, not its height, even
+    where the face's estimated height ends at the miss's elevation (a band of hits cut by a scan plane)."""
+    out = np.zeros((3, 2), bool)
+    so, sd, _, side = sil5[:4]
+    if len(so) == 0:
+        return out
+    h = rays.hit
+    scans = np.unique(rays.scan_ids)
+    hp, hs = rays.points, rays.scan_ids[h]
+    c_, s_ = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
+    for n_scan in np.unique(np.asarray(side) // 4):
+        k = np.flatnonzero(np.asarray(side) // 4 == n_scan)
+        pts = hp[hs == scans[int(n_scan)]]
+        if not len(pts):
+            continue
+        v = pts[None, :, :] - so[k][:, None, :]                      # (S, H, 3)
+        t = np.einsum("shk,sk->sh", v, sd[k])
+        perp = v - t[:, :, None] * sd[k][:, None, :]                # hit minus its foot on the ray
+        j = np.argmin(np.einsum("shk,shk->sh", perp, perp), axis=1)
+        off = -perp[np.arange(len(k)), j] @ rot                     # hit -> ray, local axes
+        mag = np.linalg.norm(off, axis=1, keepdims=True)
+        big = np.abs(off) >= 0.5 * np.maximum(mag, 1e-12)
+        out[:, 0] |= np.any(big & (off > 0), axis=0)
+        out[:, 1] |= np.any(big & (off < 0), axis=0)
+    return out
+
+
+def _curved_along(points, center, yaw, view, j, sigma_m: float) -> bool:
+    """Whether the hits bend away from the sensor along local axis ``j``: the depth t (along ``view``) fitted
+    as a + b u + g u^2 + e w + f w^2 (u: the coordinate along j, w: across both) has |g| beyond 3 standard
+    errors and a sag |g| (span / 2)^2 beyond 2 sigma [m] (a flat face, whatever its tilt, has neither)."""
+    c_, s_ = math.cos(yaw), math.sin(yaw)
+    ax = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])[:, j]
+    vw = np.asarray(view, float) / (np.linalg.norm(view) + 1e-12)
+    u_dir = ax - (ax @ vw) * vw
+    if np.linalg.norm(u_dir) < 1e-6 or len(points) < 8:
+        return False
+    u_dir /= np.linalg.norm(u_dir)
+    w_dir = np.cross(vw, u_dir)
+    p = np.asarray(points) - np.asarray(center)
+    t, u, w = p @ vw, p @ u_dir, p @ w_dir
+    u0 = u - u.mean()
+    w0 = w - w.mean()
+    A = np.column_stack([np.ones_like(u0), u0, u0 * u0, w0, w0 * w0])
+    coef, *_ = np.linalg.lstsq(A, t, rcond=None)
+    res = t - A @ coef
+    dof = max(len(t) - 5, 1)
+    s2 = max(float(res @ res) / dof, sigma_m * sigma_m)
+    try:
+        se = math.sqrt(s2 * float(np.linalg.inv(A.T @ A)[2, 2]))
+    except np.linalg.LinAlgError:
+        return False
+    half = 0.5 * float(np.ptp(u0))
+    return abs(coef[2]) > 3.0 * se and abs(coef[2]) * half * half > 2.0 * sigma_m
+
+
+def _own_hits_held(shape: Superellipsoid, hits, sigma_m: float) -> float:
+    """Share of ``hits`` inside ``shape`` once pulled 3 sigma [m] towards its centre (step 7)."""
+    c = np.asarray(shape.center_m, float)
+    d = np.asarray(hits) - c
+    n = np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    return float(np.mean(shape.contains(c + d * np.maximum(1.0 - 3.0 * sigma_m / n, 0.0))))
+
+
+def _hold_own_hits(cons, hits, center, yaw, sizes, exps, sigma_m: float, need: float, cap: float):
+    """A shape that holds its own hits (step 7): the box holding both the shape and the hits (3 sigma out),
+    as a superellipsoid of the shape's exponents, then of boxier ones (at least 8), scaled 1 - 2 x about its
+    centre (no axis beyond ``cap`` [m] or its own size); the first holding ``need`` of the hits that no ray
+    enters deeper than 0.95 x the tolerance (densely sampled), else of those free space accepts the one
+    holding the most, if it holds more than ``shape`` -> (centre, sizes, exponents) or None."""
+    c_, s_ = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
+    loc = (np.asarray(hits) - np.asarray(center)) @ rot
+    lo = np.minimum(-np.asarray(sizes), loc.min(axis=0) - 3.0 * sigma_m)
+    hi = np.maximum(np.asarray(sizes), loc.max(axis=0) + 3.0 * sigma_m)
+    mid = np.asarray(center) + rot @ (0.5 * (lo + hi))
+    half = 0.5 * (hi - lo)
+    top = np.maximum(half, cap)
+    best, best_held = None, _own_hits_held(_shape(center, yaw, sizes, exps), hits, sigma_m)
+    for ve in (np.asarray(exps, float), np.maximum(np.asarray(exps, float), 8.0)):
+        for f in (1.0, 1.1, 1.25, 1.5, 2.0):
+            s2 = np.minimum(half * f, top)
+            held = _own_hits_held(_shape(mid, yaw, s2, ve), hits, sigma_m)
+            if held <= best_held:
+                continue
+            if cons.depth(mid, yaw, s2, ve, samples=_DENSE[0], refine=_DENSE[1]) <= 0.95 * cons.tol:
+                if held >= need:
+                    return mid, s2, ve
+                best, best_held = (mid, s2, ve), held
+    return best
+
+
+def _across(view, yaw: float, j: int) -> bool:
+    """Whether local axis j lies more than 45 deg off the line of sight (``view``: shape to sensor)."""
+    ax = np.array([math.cos(yaw), math.sin(yaw), 0.0]) if j == 0 else (
+        np.array([-math.sin(yaw), math.cos(yaw), 0.0]) if j == 1 else np.array([0.0, 0.0, 1.0]))
+    return abs(float(ax @ view)) < _DEPTH_COS * float(np.linalg.norm(view))
+
+
+def _silhouette_rows(sil, rho: float, weight: float):
+    """The silhouette rays as rows of the estimate: (origins, dirs, sigma) with the residual
+    weight x d / sigma = d / (sigma_q sqrt(1 + (n - 1) rho)).
+
+    A silhouette ray's edge lies uniformly in its gap (std sigma_q = gap x range / sqrt(12),
+    independent of the range noise). The n rays of one side of a scan (``border_silhouette``'s side:
+    one grid direction of the gap) bracket one edge, and an edge straight along the grid rows crosses
+    every gap at the same offset: their errors share a correlation rho (1: the edge along the grid,
+    one offset for all). n equicorrelated rows carry the information of n / (1 + (n - 1) rho)
+    independent ones; scaling each row's sigma by sqrt(1 + (n - 1) rho) gives the side that
+    information (generalised least squares with the equicorrelated covariance, to the side's mean).
+    ``weight`` (``FitConfig.silhouette_weight``, which the residual multiplies in) is divided out.
+    """
+    so, sd, _, side, sq = sil
+    if len(so) == 0:
+        return so, sd, sq
+    _, inv, cnt = np.unique(side, return_inverse=True, return_counts=True)
+    n = cnt[inv.reshape(-1)].astype(float)
+    eff = np.maximum(sq, 1e-6) * np.sqrt(1.0 + (n - 1.0) * rho)
+    return so, sd, eff * (weight if weight > 0 else 1.0)

@@ -424,3 +424,68 @@ def test_free_space_shares_the_margins_among_the_axes_before_any_takes_all_of_it
         fit = fit_rays(origin, d, r, 200.0, FitConfig(range_sigma_m=sigma), SafetyConfig(max_semi_axis_m=5.0))
         assert score_shapes(truth, fit.shape, 20000, 0).coverage >= 0.95, seed
         assert fit.max_penetration_m <= 3.0 * sigma
+
+
+def _pitching_band(truth, seed, sigma):
+    """Seven level lidar sweeps (0.25 deg in azimuth over +-9 deg) from 40 m, the scan plane pitching
+    -1.8 .. 1.8 deg (+- 0.2 deg): a band of +-1.3 m of hits across a face taller than it, misses beside
+    the face only (none above or below it)."""
+    rng = np.random.default_rng(seed)
+    o = np.array([0.0, 0.0, 100.0])
+    D, S = [], []
+    for k, pitch in enumerate(np.linspace(-1.8, 1.8, 7) + rng.uniform(-0.2, 0.2)):
+        e = math.radians(pitch)
+        for a in np.radians(np.arange(-9.0, 9.0, 0.25) + rng.uniform(0.0, 0.25)):
+            D.append([math.cos(a) * math.cos(e), math.sin(a) * math.cos(e), math.sin(e)])
+            S.append(k)
+    D = np.array(D)
+    O = np.tile(o, (len(D), 1))
+    r = truth.intersect_rays(O, D)
+    r = np.where(np.isfinite(r), r + rng.normal(0.0, sigma, len(r)), np.nan)
+    return O, D, r, np.array(S)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_flat_face_cut_by_a_band_of_hits_without_misses_above_or_below_is_not_observed_vertically(seed):
+    """A 6 m wide, 8 m tall plate seen face-on by a pitching scan plane: the band of hits (+-1.3 m) is flat,
+    and no ray passes above or below the plate, so its height is hidden (step 2), grown to the prior, and
+    the shape holds the plate. On main the band's sigma-0.2 fit called the height "observed" (1.7 m with
+    its margin, no miss above or below) and held 0.43 of the plate. Its width, closed by the misses beside
+    it, stays observed."""
+    truth = Superellipsoid(0.4, 3.0, 4.0, 10.0, 10.0, 10.0, center_m=(40.0, 0.0, 100.0))
+    O, D, r, S = _pitching_band(truth, seed, 0.2)
+    fit = fit_rays(O, D, r, 100.0, FitConfig(range_sigma_m=0.2), SafetyConfig(max_semi_axis_m=5.0), scan_ids=S,
+                   seed=seed)
+    assert fit.axes[1].status == "observed"  # the width: misses on both sides
+    assert fit.axes[2].status != "observed" and fit.axes[2].size_m >= 4.0
+    assert score_shapes(truth, fit.shape, 20000, 1).coverage >= 0.95
+    assert fit.max_penetration_m <= 3.0 * 0.2
+
+
+def test_a_safe_shape_that_lets_its_own_hits_out_is_caught_by_the_final_check(monkeypatch):
+    """Step 7: a defect injected into step 3 (the margins return the estimate at 0.6 x, moved 0.5 m
+    sideways: a shape that lets most of its returns out). The final check finds the safe shape holding
+    less than OWN_HITS_MIN of its own hits (pulled 3 sigma in) and replaces it by the box of it and of
+    them: the 2 m ball's hits are held and free space is kept. Without the check (main) the shape is
+    returned as built."""
+    import sensors.shapes.safe_fit as sf
+    real = sf._margins
+
+    def short(*args, **kwargs):
+        c, s_, e = real(*args, **kwargs)
+        return c + np.array([0.5, 0.0, 0.0]), 0.6 * s_, e
+
+    monkeypatch.setattr(sf, "_margins", short)
+    centre = np.array([0.0, 50.0, 100.0])
+    O, D, R, S = _ball_scans(centre, 2.0)
+    fit = fit_rays(O, D, R, 100.0, FitConfig(range_sigma_m=0.07), scan_ids=S, seed=3)
+    hits = ~np.isnan(R)
+    pts = O[hits] + D[hits] * R[hits, None]
+    c = np.asarray(fit.shape.center_m)
+    n = np.linalg.norm(pts - c, axis=1, keepdims=True)
+    held = float(np.mean(fit.shape.contains(c + (pts - c) * (1.0 - 3.0 * 0.07 / n))))
+    ball = centre + np.random.default_rng(0).uniform(-2.0, 2.0, (20000, 3))
+    ball = ball[np.linalg.norm(ball - centre, axis=1) <= 2.0]
+    assert held >= 0.9  # sf.OWN_HITS_MIN
+    assert fit.max_penetration_m <= 3.0 * 0.07
+    assert float(np.mean(fit.shape.contains(ball))) >= 0.95
