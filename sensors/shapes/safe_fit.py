@@ -72,7 +72,12 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    share they hold of the estimate and of the estimate grown to the size
    limit, then volume. Status: *bounded* (by "free space" or the "prior")
    or *unbounded* (no limit but the size bound). The observed axes' margins
-   a kept variant lacks are then tried again on it (as in step 3).
+   a kept variant lacks are then tried again on it (as in step 3). A hidden
+   vertical the hits span end to end (a band), stopped by misses on one side,
+   grows on the other alone, boxy along it (``safe_steps._one_side``).
+8. **A band** (``safe_band``): with the vertical hidden, the largest ball
+   through the hits that free space accepts (it holds every smaller ball
+   through the band on its side) replaces a smaller shape.
 5. **Model choice**: a class whose estimate a miss enters deeper than the
    tolerance gives way to the other class's fit if that one is entered
    less; when the round / boxy evidence is within
@@ -100,7 +105,7 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
 7. **Own hits**: a safe shape holding less than ``OWN_HITS_MIN`` of its own
    hits (pulled 3 sigma towards its centre) is replaced by the box of it and
    of them (``_hold_own_hits``, as far as free space lets it): in flight 6 of
-   62 lidar shapes let their returns out, 2 all of them.
+   62 lidar shapes let their returns out, 2 all of them. Step 8 follows it.
 """
 
 from __future__ import annotations
@@ -115,20 +120,20 @@ import numpy as np
 from sensors.shapes.fit_config import FitConfig, FitResult
 from sensors.shapes.fitting import fit_superellipsoid
 from sensors.shapes.rays import RaySet, border_silhouette
+from sensors.shapes.safe_band import widen_band
+from sensors.shapes.safe_observe import _across, _closed_sides, _curved_along
 from sensors.shapes.safe_steps import (
     _DENSE,
-    _across,
     _across_first,
     _axis_gaps,
-    _closed_sides,
     _Constraints,
-    _curved_along,
     _entry,
     _grow_hidden,
     _hits_box,
     _hold_own_hits,
     _margins,
     _own_hits_held,
+    _seen_from_inside,
     _shape,
     _silhouette_rows,
     _surface,
@@ -213,16 +218,6 @@ class SafeFit:
 DEPTH_AXIS_COS = math.cos(math.radians(45.0))  # an axis within 45 deg of the line of sight is its depth
 SEEN_FROM_INSIDE_MAX = 0.1  # share of hits an along-beam estimate may see from inside (noise: ~0.1 %)
 OWN_HITS_MIN = 0.9  # a safe shape must hold this share of its own hits within 3 sigma (step 7)
-
-
-def _seen_from_inside(shape: Superellipsoid, hits: np.ndarray, directions: np.ndarray, sigma_m: float) -> float:
-    """Share of hits whose point 3 sigma [m] back along the beam, towards the sensor, lies inside ``shape``.
-
-    A ray reaches its return before it enters the obstacle, so for a shape that fits the hits on its
-    seen face that point is outside but for the range noise (0.1 % beyond 3 sigma); a shape that holds the
-    hits on its far side has it inside for most of them.
-    """
-    return float(np.mean(shape.contains(hits - 3.0 * sigma_m * directions)))
 
 
 def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig | None = None,
@@ -407,7 +402,8 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
                     tried.append((vc, wide, ve, vy))
             tried.append((vc, vs, ve, vy))
         for vc, vs, ve, vy in tried:
-            got = _grow_hidden(cons, hits, vc, vy, vs, ve, i, cap, saf.growth_iterations, front=front)
+            got = _grow_hidden(cons, hits, vc, vy, vs, ve, i, cap, saf.growth_iterations, front=front,
+                               box_exp=hi_e, sigma_m=sigma, own_min=OWN_HITS_MIN)
             held = float(np.mean(_shape(got[0], got[4], got[1], got[2]).gamma(wanted) <= 1.0 + 1e-6))
             # a variant free space rejects even at its smallest rung ranks last
             rank = (got[5], round(held, 2), superellipsoid_volume(*got[1], got[2][0], got[2][1], got[2][2]))
@@ -451,6 +447,15 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
             center, out, safe_exps = got
             entered = _Constraints(rays, sigma, cons.tol).depth(center, yaw, out, safe_exps, samples=_DENSE[0],
                                                                  refine=_DENSE[1])
+    if not observed[2]:
+        # a band of hits shows the horizontal extents at its own heights only (module docstring, step 8)
+        got = widen_band(rays, hits, sigma, cons.tol, center, yaw, out, safe_exps, lo_e, cap, saf.growth_iterations,
+                         OWN_HITS_MIN, z)
+        if got is not None:
+            center, yaw, out, safe_exps, entered, at_cap = got
+            st = (("bounded", "prior") if saf.max_semi_axis_m is not None else ("unbounded", "size bound")) \
+                if at_cap else ("bounded", "free space")
+            axes = [AxisBound(st[0], float(out[j]), float(std_log[j]), st[1]) for j in range(3)]
     axes = [dataclasses.replace(ax, size_m=float(out[j])) for j, ax in enumerate(axes)]
     shape = _shape(center, yaw, out, safe_exps)
     estimate = est

@@ -213,7 +213,6 @@ def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exp
 
 
 _SURFACE_DIRS = _fibonacci_sphere(200)
-_DEPTH_COS = math.cos(math.radians(45.0))  # an axis within 45 deg of the line of sight is its depth
 _DENSE = (48, 8)  # samples and refinements per ray of the final check (the search uses 10 + 6 or 6 + 4)
 
 
@@ -287,12 +286,14 @@ def _turned_sizes(surface, center, yaw, sizes, base_sizes, i) -> np.ndarray:
     return out
 
 
-def _grow_hidden(cons, points, center, yaw, sizes, exps, i, cap, steps, front=0.0):
+def _grow_hidden(cons, points, center, yaw, sizes, exps, i, cap, steps, front=0.0, box_exp=None, sigma_m=0.0,
+                 own_min=0.9):
     """Grow axis ``i`` on the side(s) the hits do not reach (the seen face stays, or moves ``front`` [m]
     towards the sensor: its own margin) along a geometric ladder from ``cap`` down to its size; the
     largest rung no ray enters too deep (``cons`` None: the shape at the cap); with ``front`` > 0 and
-    the cap not reached, the ladder without it too, the deeper kept. Returns (centre, sizes, exponents,
-    reached the cap, yaw, some rung let no ray in)."""
+    the cap not reached, the ladder without it too, the deeper kept. Hits on both ends of the axis: grown
+    symmetric, then (the vertical, ``box_exp`` given, the cap not reached) further on one side (``_one_side``).
+    Returns (centre, sizes, exponents, reached the cap, yaw, some rung let no ray in)."""
     c_, s_ = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
     loc = (points - center) @ rot
@@ -319,78 +320,63 @@ def _grow_hidden(cons, points, center, yaw, sizes, exps, i, cap, steps, front=0.
         if k == 0:
             break
     k, (c2, s2) = best
-    return c2, s2, exps, k == 0, yaw, k >= 0
+    ex = exps
+    if side == 0.0 and k != 0 and box_exp is not None and i == 2:
+        got = _one_side(cons, points, c2 if k >= 0 else center, rot, yaw, s2 if k >= 0 else sizes, exps, i, cap,
+                        steps, box_exp, sigma_m, own_min)
+        if got is not None:
+            c2, s2, ex, at_cap = got
+            return c2, s2, ex, at_cap, yaw, True
+    return c2, s2, ex, k == 0, yaw, k >= 0
 
 
-def _closed_sides(sil5, rays: RaySet, center, yaw) -> np.ndarray:
-    """(3, 2) bool: local axis j is closed by free space on its + side ([j, 0]) / - side ([j, 1]) (step 2).
-
-    Each silhouette ray (``border_silhouette`` with sides: the bisector of a miss and its hit) is paired with
-    the nearest hit of its own scan to its line; the offset from that hit to the ray, across the beam, points
-    from the obstacle into the free space the miss crossed. It closes every local axis carrying at least half
-    of that offset, on the offset's side: a miss beside a face closes the face's width, not its height, even
-    where the face's estimated height ends at the miss's elevation (a band of hits cut by a scan plane)."""
-    out = np.zeros((3, 2), bool)
-    so, sd, _, side = sil5[:4]
-    if len(so) == 0:
-        return out
-    h = rays.hit
-    scans = np.unique(rays.scan_ids)
-    hp, hs = rays.points, rays.scan_ids[h]
-    c_, s_ = math.cos(yaw), math.sin(yaw)
-    rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
-    for n_scan in np.unique(np.asarray(side) // 4):
-        k = np.flatnonzero(np.asarray(side) // 4 == n_scan)
-        pts = hp[hs == scans[int(n_scan)]]
-        if not len(pts):
+def _one_side(cons, points, center, rot, yaw, sizes, exps, i, cap, steps, box_exp, sigma_m, own_min):
+    """A hidden axis the hits span end to end, grown symmetric as far as free space lets it (``center``,
+    ``sizes``), grown further on one side alone, the other end kept (a band of hits at the bottom of a ball:
+    the misses below stop both ends, nothing lies above): the larger side's largest rung free space accepts
+    that holds the hits as the symmetric shape does (up to ``own_min``, pulled 3 sigma [m] in). Its own
+    exponent is boxy (``box_exp``): a round profile tapers at the kept end and lets the band's hits out.
+    Returns (centre, sizes, exponents, at the cap) or None."""
+    ex = np.array(exps, float)
+    j = 2 if i == 2 else 0  # the exponent of axis i (p = q: x and y share one)
+    ex[j] = max(ex[j], box_exp)
+    ladder = np.exp(np.linspace(math.log(cap), math.log(sizes[i]), steps + 1))[:-1]
+    if not len(ladder):
+        return None
+    need = min(_own_hits_held(_shape(center, yaw, sizes, exps), points, sigma_m), own_min)
+    best = None
+    for side in (1.0, -1.0):
+        placed = []
+        for v in ladder:
+            s2 = sizes.copy()
+            s2[i] = v
+            placed.append((center + rot[:, i] * side * (v - sizes[i]), s2))
+        k = cons.first_ok_ladder([p[0] for p in placed], yaw, [p[1] for p in placed], ex)
+        if k < 0 or (best is not None and k >= best[0]):
             continue
-        v = pts[None, :, :] - so[k][:, None, :]                      # (S, H, 3)
-        t = np.einsum("shk,sk->sh", v, sd[k])
-        perp = v - t[:, :, None] * sd[k][:, None, :]                # hit minus its foot on the ray
-        j = np.argmin(np.einsum("shk,shk->sh", perp, perp), axis=1)
-        off = -perp[np.arange(len(k)), j] @ rot                     # hit -> ray, local axes
-        mag = np.linalg.norm(off, axis=1, keepdims=True)
-        big = np.abs(off) >= 0.5 * np.maximum(mag, 1e-12)
-        out[:, 0] |= np.any(big & (off > 0), axis=0)
-        out[:, 1] |= np.any(big & (off < 0), axis=0)
-    return out
+        # from the largest accepted rung down (free space accepts every smaller one), the first holding the hits
+        for kk in range(k, len(ladder)):
+            if _own_hits_held(_shape(placed[kk][0], yaw, placed[kk][1], ex), points, sigma_m) >= need:
+                if best is None or kk < best[0]:
+                    best = (kk, placed[kk])
+                break
+    if best is None:
+        return None
+    kk, (c2, s2) = best
+    return c2, s2, ex, kk == 0
 
 
-def _curved_along(points, center, yaw, view, j, sigma_m: float) -> bool:
-    """Whether the hits bend away from the sensor along local axis ``j``: the depth t (along ``view``) fitted
-    as a + b u + g u^2 + e w + f w^2 (u: the coordinate along j, w: across both) has |g| beyond 3 standard
-    errors and a sag |g| (span / 2)^2 beyond 2 sigma [m] (a flat face, whatever its tilt, has neither)."""
-    c_, s_ = math.cos(yaw), math.sin(yaw)
-    ax = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])[:, j]
-    vw = np.asarray(view, float) / (np.linalg.norm(view) + 1e-12)
-    u_dir = ax - (ax @ vw) * vw
-    if np.linalg.norm(u_dir) < 1e-6 or len(points) < 8:
-        return False
-    u_dir /= np.linalg.norm(u_dir)
-    w_dir = np.cross(vw, u_dir)
-    p = np.asarray(points) - np.asarray(center)
-    t, u, w = p @ vw, p @ u_dir, p @ w_dir
-    u0 = u - u.mean()
-    w0 = w - w.mean()
-    A = np.column_stack([np.ones_like(u0), u0, u0 * u0, w0, w0 * w0])
-    coef, *_ = np.linalg.lstsq(A, t, rcond=None)
-    res = t - A @ coef
-    dof = max(len(t) - 5, 1)
-    s2 = max(float(res @ res) / dof, sigma_m * sigma_m)
-    try:
-        se = math.sqrt(s2 * float(np.linalg.inv(A.T @ A)[2, 2]))
-    except np.linalg.LinAlgError:
-        return False
-    half = 0.5 * float(np.ptp(u0))
-    return abs(coef[2]) > 3.0 * se and abs(coef[2]) * half * half > 2.0 * sigma_m
+def _pulled(hits, center, sigma_m: float) -> np.ndarray:
+    """``hits`` pulled 3 sigma [m] towards ``center`` (inside the obstacle but for the range noise)."""
+    c = np.asarray(center, float)
+    d = np.asarray(hits) - c
+    n = np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    return c + d * np.maximum(1.0 - 3.0 * sigma_m / n, 0.0)
 
 
 def _own_hits_held(shape: Superellipsoid, hits, sigma_m: float) -> float:
     """Share of ``hits`` inside ``shape`` once pulled 3 sigma [m] towards its centre (step 7)."""
-    c = np.asarray(shape.center_m, float)
-    d = np.asarray(hits) - c
-    n = np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
-    return float(np.mean(shape.contains(c + d * np.maximum(1.0 - 3.0 * sigma_m / n, 0.0))))
+    return float(np.mean(shape.contains(_pulled(hits, shape.center_m, sigma_m))))
 
 
 def _hold_own_hits(cons, hits, center, yaw, sizes, exps, sigma_m: float, need: float, cap: float):
@@ -421,13 +407,6 @@ def _hold_own_hits(cons, hits, center, yaw, sizes, exps, sigma_m: float, need: f
     return best
 
 
-def _across(view, yaw: float, j: int) -> bool:
-    """Whether local axis j lies more than 45 deg off the line of sight (``view``: shape to sensor)."""
-    ax = np.array([math.cos(yaw), math.sin(yaw), 0.0]) if j == 0 else (
-        np.array([-math.sin(yaw), math.cos(yaw), 0.0]) if j == 1 else np.array([0.0, 0.0, 1.0]))
-    return abs(float(ax @ view)) < _DEPTH_COS * float(np.linalg.norm(view))
-
-
 def _silhouette_rows(sil, rho: float, weight: float):
     """The silhouette rays as rows of the estimate: (origins, dirs, sigma) with the residual
     weight x d / sigma = d / (sigma_q sqrt(1 + (n - 1) rho)).
@@ -448,3 +427,13 @@ def _silhouette_rows(sil, rho: float, weight: float):
     n = cnt[inv.reshape(-1)].astype(float)
     eff = np.maximum(sq, 1e-6) * np.sqrt(1.0 + (n - 1.0) * rho)
     return so, sd, eff * (weight if weight > 0 else 1.0)
+
+
+def _seen_from_inside(shape: Superellipsoid, hits: np.ndarray, directions: np.ndarray, sigma_m: float) -> float:
+    """Share of hits whose point 3 sigma [m] back along the beam, towards the sensor, lies inside ``shape``.
+
+    A ray reaches its return before it enters the obstacle, so for a shape that fits the hits on its
+    seen face that point is outside but for the range noise (0.1 % beyond 3 sigma); a shape that holds the
+    hits on its far side has it inside for most of them.
+    """
+    return float(np.mean(shape.contains(hits - 3.0 * sigma_m * directions)))
