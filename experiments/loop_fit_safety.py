@@ -45,7 +45,12 @@ say where the obstacle ends), else **bounded** (every axis observed or
 bounded by the free space the rays crossed). ``ray_fits_own_hits_out``
 counts the ray fits whose safe shape lets out more than 1 - ``OWN_HITS_MIN``
 of their own hits by more than 3 sigma (``own_hits_held``): a fitter error
-whatever the case.
+whatever the case. The planner sphere's share is given with its Wilson 95 %
+interval over the ray fits of a set (``ray_planner_*``), over all fits used
+(``planner_lo`` / ``planner_hi``) and per case (``<case>_planner_*``), and
+pooled over the sets as a finding (target >= 0.95); ``ray_fits_motion``
+counts the ray fits whose sphere carries a motion error
+(``RayFit.motion_m`` > 0: a track velocity the rays cannot credit).
 """
 
 from __future__ import annotations
@@ -173,7 +178,8 @@ def score_fits(world, fit_log, prior_radius_m: float, seed: np.random.SeedSequen
                      "coverage": float(np.mean(fit.shape.contains(pts))),
                      "planner_coverage": float(np.mean(np.linalg.norm(pts - c, axis=1) <= radius)),
                      "bounding_radius_m": float(fit.bounding_radius_m), "true_radius_m": world.obstacles[i].bounding_radius_m,
-                     "n_hits": getattr(fit, "n_hits", -1), "n_misses": getattr(fit, "n_misses", -1)})
+                     "n_hits": getattr(fit, "n_hits", -1), "n_misses": getattr(fit, "n_misses", -1),
+                     "motion_m": float(getattr(fit, "motion_m", 0.0))})
     return rows
 
 
@@ -251,6 +257,9 @@ def summarise(flights: list[dict[str, Any]], **labels) -> dict[str, Any]:
            "fitting_s_mean": float(np.mean([fl["fitting_s"] for fl in flights])),
            "bad_fits": sum(fl["n_bad_fits"] for fl in flights)}
     row["ray_fits_own_hits_out"] = sum(f.get("own_hits_held", 1.0) < OWN_HITS_MIN for f in fits if f["kind"] == "rays")
+    row.update(_planner_row("ray", [f for f in fits if f["kind"] == "rays"]))
+    row.update({k.replace("ray_", "", 1): v for k, v in _planner_row("ray", fits).items() if k.endswith(("_lo", "_hi"))})
+    row["ray_fits_motion"] = sum(f.get("motion_m", 0.0) > 0.0 for f in fits if f["kind"] == "rays")
     for cause in CAUSES:   # the ray fits by case (module docstring): held share and its Wilson interval
         sub = [f for f in fits if f.get("cause") == cause]
         k = sum(f["coverage"] >= 0.95 for f in sub)
@@ -259,7 +268,16 @@ def summarise(flights: list[dict[str, Any]], **labels) -> dict[str, Any]:
         row.update({f"{cause}_fits": len(sub), f"{cause}_held": k,
                     f"{cause}_share": k / len(sub) if sub else math.nan, f"{cause}_lo": lo, f"{cause}_hi": hi,
                     f"{cause}_planner_share": kp / len(sub) if sub else math.nan})
+        row.update({k2: v for k2, v in _planner_row(cause, sub).items() if not k2.endswith("_share")})
     return row
+
+
+def _planner_row(prefix: str, fits: list[dict[str, Any]]) -> dict[str, Any]:
+    """How many of ``fits`` the planner's sphere holds (coverage >= 0.95), their share and its Wilson 95 %."""
+    k = sum(f["planner_coverage"] >= 0.95 for f in fits)
+    lo, hi = wilson(k, len(fits)) if fits else (math.nan, math.nan)
+    return {f"{prefix}_planner_held": k, f"{prefix}_planner_share": k / len(fits) if fits else math.nan,
+            f"{prefix}_planner_lo": lo, f"{prefix}_planner_hi": hi}
 
 
 def run(out_dir: str | Path, quick: bool = False, seed: int = 0, encounters: int = 10) -> dict[str, Any]:
@@ -300,6 +318,11 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, encounters: int
         p = by[(set_name, "points")]
         checks.append(Finding(f"{set_name}: R_s breaches, rays vs points", r["rs_breaches"],
                               f"<= {p['rs_breaches']} (points)", "encounters", r["rs_breaches"] <= p["rs_breaches"]))
+    held = sum(by[(n, "rays")]["ray_planner_held"] for n in sets)
+    total = sum(by[(n, "rays")]["ray_fits"] for n in sets)
+    if total:
+        checks.append(Finding("rays, all sets: share of the ray fits whose planner sphere holds the obstacle "
+                              "(coverage >= 0.95)", held / total, ">= 0.95", "-", held / total >= 0.95))
     checks.append(Check("a rays flight without a ray fit is its points flight (same seeds; the miss sinks draw "
                         "nothing)", float(sum(same)), f"= {len(same)}", "flights", all(same)))
     checks.append(Check("every flight scored with both fitters", float(len(flights_csv)),
@@ -316,13 +339,16 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, encounters: int
             "collisions", "rs_breaches", "cpu_s_mean", "fitting_s_mean"]
     rep.table(rows, cols, caption="Per encounter set and fitter (coverage: of the true volume by each distinct fit "
               "the loop stored; planner: by the sphere the planner is given)")
-    cause_cols = ["set", "fitter", "ray_fits", "ray_fits_own_hits_out"] + [f"{c}_{x}" for c in CAUSES for x in ("fits", "share", "lo", "hi",
-                                                                                     "planner_share")]
+    cause_cols = (["set", "fitter", "ray_fits", "ray_fits_own_hits_out", "ray_fits_motion", "ray_planner_share",
+                   "ray_planner_lo", "ray_planner_hi"]
+                  + [f"{c}_{x}" for c in CAUSES for x in ("fits", "share", "lo", "hi", "planner_share", "planner_lo",
+                                                          "planner_hi")])
     rep.table([r for r in rows if r["fitter"] == "rays"], cause_cols,
               caption="The ray fits by case: bounded (every axis observed or bounded by free space: a miss is the "
               "fitter's error), unbounded (an axis the data bound only by the class prior: inherent to the data), "
               "association (the hits given were not the obstacle's at the fit time); share with coverage >= 0.95, "
-              "Wilson 95 %, and the planner sphere's share")
+              "Wilson 95 %, and the planner sphere's share with its Wilson 95 %; ray_fits_motion: fits whose "
+              "planner sphere carries a motion error (RayFit.motion_m > 0)")
     rep.checks(checks)
     rep.write(out)
     return {"summary": rows, "checks": [c.__dict__ for c in checks if not c.finding],
@@ -342,6 +368,10 @@ def main(argv: list[str] | None = None) -> int:
                                           "planner_coverage_min", "collisions", "rs_breaches", "cpu_s_mean"]))
     print(markdown_table([r for r in res["summary"] if r["fitter"] == "rays"],
                          ["set", "ray_fits", "ray_fits_own_hits_out"] + [f"{c}_{x}" for c in CAUSES for x in ("fits", "share", "lo", "hi")]))
+    print(markdown_table([r for r in res["summary"] if r["fitter"] == "rays"],
+                         ["set", "ray_fits", "ray_fits_motion", "ray_planner_share", "ray_planner_lo", "ray_planner_hi",
+                          "planner_share_ge_0.95", "planner_lo", "planner_hi"]
+                         + [f"{c}_planner_{x}" for c in CAUSES for x in ("held", "share", "lo", "hi")]))
     return finish(res, args.out)
 
 

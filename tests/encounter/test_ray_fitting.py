@@ -64,6 +64,7 @@ class _Track:
     velocity_mps: np.ndarray
     t_s: float
     covariance: np.ndarray
+    age_s: float = math.inf   # (a track of unknown age: its filter's velocity std is taken as it is)
 
 
 def _track(tid, p, v, sigma_v, t_s):
@@ -320,3 +321,106 @@ def test_with_the_rays_fitter_every_laser_tick_reaches_the_miss_sink():
             assert n_cast >= len(group.hooks) * int(2.0 * group.hooks[0].sensor.config.rate_hz) - 2
             assert sum(got) == n_cast   # nothing within the lasers' reach in the first 2 s: every tick a miss
     assert ticks["points"][0] and not ticks["rays"][0]
+
+
+# ---------------------------------------------------------------- a velocity the rays can credit
+BALL_V = np.array([-4.0, -3.0, 0.0])   # the ball's own velocity [m/s] (an intruder, not a structure)
+
+
+def _young_wrong_track_fit(v_error, age_s, with_good=False, delay_s=0.0):
+    """1.2 s of thesis-lidar sweeps on a 2 m ball moving at ``BALL_V`` (from (0, 40, 100.5) at t = 0), the
+    aircraft flying +y at 20 m/s; fitted ``delay_s`` after the last sweep with a track ``age_s`` old whose
+    velocity is ``v_error`` off (filter std 0.3 m/s) and, ``with_good``, an old track (6 s, std 0.5 m/s) with
+    the right velocity. Returns the fits made and points uniform in the ball at the fit time."""
+    lidar = Lidar(preset("lw20c_lidar_thesis", noise=False))
+    rf = RayFitting(ShapeFittingConfig(fitter="rays"), [lidar], [], seed=2)
+    c0 = np.array([0.0, 40.0, 100.5])
+    _, t_last = _lidar_sweeps(rf, lidar, lambda o, u: _sphere_hit(o, u, c0 + BALL_V * (o[1] / 20.0), 2.0), 60, 0,
+                              pitch_deg=2.0)
+    t_fit = t_last + delay_s
+    centre = c0 + BALL_V * t_fit
+    tracks = [_track(1, centre + [0.0, -1.8, 0.0], BALL_V + v_error, 0.3, t_fit)]
+    tracks[0].age_s = age_s
+    if with_good:
+        tracks.append(_track(2, centre + [0.3, -1.9, 0.2], BALL_V, 0.5, t_fit))
+        tracks[1].age_s = 6.0
+    made = rf.fit_tick(t_fit, tracks, np.array([0.0, 20.0 * t_fit, 100.0]))
+    ball = sample_interior(Superellipsoid(2.0, 2.0, 2.0, 1.0, 1.0, 1.0, tuple(centre)), 4000, np.random.default_rng(0))
+    return made, ball, centre
+
+
+def _sphere_share(fit, pts):
+    return float(np.mean(np.linalg.norm(pts - fit.center_m, axis=1) <= fit.bounding_radius_m))
+
+
+def test_credible_sigma_v_is_the_filters_std_or_the_sliding_bound():
+    """A point filter on an extended obstacle follows a return sliding over its surface: over the track's age its
+    velocity can be off by the obstacle's extent / age, whatever its covariance says (closed form)."""
+    from uavsim.encounter.ray_fitting import credible_sigma_v
+
+    assert credible_sigma_v(0.3, 0.25, 10.0) == 40.0
+    assert credible_sigma_v(0.3, 100.0, 10.0) == 0.3
+    assert credible_sigma_v(0.3, math.inf, 10.0) == 0.3
+    assert credible_sigma_v(2.0, 10.0, 10.0) == 2.0
+
+
+def test_a_young_track_with_a_wrong_velocity_gives_a_sphere_that_holds_the_ball():
+    """The fit 0.5 s after the last sweep (the sensor looks away), by a track 0.25 s old whose velocity is
+    8.5 m/s off (its filter says 0.3 m/s: the loop's young laser and lidar tracks were 10-40 sigma off).
+    Main moved every ray of its 1.7 s window (0.5 m / 0.3 m/s) with it: the hits lie 4-6 m off the
+    ball and the planner's sphere held 0.26 of it. Now its velocity is taken with std 10 m / 0.25 s (40 m/s):
+    no ray lies within that window (12.5 ms), so the fit takes the newest ``min_points`` hits of the track's
+    own window, and the planner's sphere carries their motion error (std x age) beyond 0.5 m."""
+    import uavsim.encounter.ray_fitting as rfm
+
+    made, ball, _ = _young_wrong_track_fit(np.array([6.0, 0.0, 6.0]), 0.25, delay_s=0.5)
+    fit = made[1]
+    assert _sphere_share(fit, ball) >= 0.95
+    assert fit.n_hits == 20 and fit.motion_m >= rfm.MOTION_K * (40.0 * 0.5 - 0.5) - 1e-9
+    assert fit.bounding_radius_m <= 200.0
+
+
+def test_the_hits_are_moved_with_the_most_credible_velocity_near_them():
+    """The same ball and the same young track (6 m/s off in x and z), fitted right after the last sweep, with an
+    old track beside it (6 s, the right velocity, filter std 0.5 m/s). Main took the tracks in order of their
+    filter std, the young one (0.3) first, and moved every ray with its velocity: 21 % of the hits off the ball,
+    the shape holding 0.46 of it (its sphere 0.95, just). Now the old track's velocity is the more credible
+    (0.5 against 40 m/s): both tracks get its fit, whose hits lie on the ball and whose sphere holds it."""
+    made, ball, centre = _young_wrong_track_fit(np.array([6.0, 0.0, 6.0]), 0.25, with_good=True)
+    assert set(made) == {1, 2} and made[1] is made[2]
+    fit = made[2]
+    d = np.linalg.norm(fit.hits_m - centre, axis=1) - 2.0
+    assert float(np.mean(d <= 3.0 * fit.range_sigma_m + 0.3)) >= 0.95
+    assert _sphere_share(fit, ball) >= 0.95 and float(np.mean(fit.shape.contains(ball))) >= 0.9
+
+
+def test_enclosing_sphere_closed_form():
+    from uavsim.encounter.ray_fitting import enclosing_sphere
+
+    c, r = enclosing_sphere(np.zeros(3), 1.0, np.array([4.0, 0.0, 0.0]), 1.0)
+    assert np.allclose(c, [2.0, 0.0, 0.0]) and r == pytest.approx(3.0)
+    c, r = enclosing_sphere(np.zeros(3), 5.0, np.array([1.0, 0.0, 0.0]), 1.0)   # one holds the other
+    assert np.allclose(c, 0.0) and r == 5.0
+    c, r = enclosing_sphere(np.zeros(3), 1.0, np.array([0.0, 3.0, 0.0]), 10.0)
+    assert np.allclose(c, [0.0, 3.0, 0.0]) and r == 10.0
+
+
+def test_a_structure_whose_large_prior_fit_is_refused_keeps_a_sphere_holding_both(monkeypatch):
+    """The tower of ``test_a_structure_gets_the_structures_size_prior`` with the structures' fit refused (its
+    ``holds`` share forced to 0: in the loop the 60 m fit of the standard scenario's tower held less than
+    ``HOLDS_MIN`` of the 5 m one, three times). Main then gave the planner the 5 m fit's sphere, which holds
+    0.65 of the tower's band around the scan plane. Now the shape stays the 5 m fit's, and the planner's sphere
+    is the one holding both fits' spheres ("either"): the band and >= 95 % of the whole tower."""
+    import uavsim.encounter.ray_fitting as rfm
+
+    monkeypatch.setattr(rfm, "holds", lambda *a, **k: 0.0)
+    lidar = Lidar(preset("lw20c_lidar_thesis", noise=False))
+    lo, hi = np.array([-3.0, 47.0, 0.0]), np.array([3.0, 53.0, 120.0])
+    whole = np.random.default_rng(1).uniform(lo, hi, (20000, 3))
+    band = whole[np.abs(whole[:, 2] - 100.0) <= 15.0]
+    rf = RayFitting(ShapeFittingConfig(fitter="rays"), [lidar], [], seed=0)
+    _, t_end = _lidar_sweeps(rf, lidar, lambda o, u: _box_hit(o, u, lo, hi), 25, 11)
+    fit = rf.fit_tick(t_end, [_track(1, [0.0, 48.0, 100.0], [0.3, 0.0, 0.0], 0.1, t_end)],
+                      np.array([0.0, 20.0 * t_end, 100.0]))[1]
+    assert fit.prior_class == "either" and fit.safe.axes[2].source == "prior" and fit.safe.axes[2].size_m < 5.5
+    assert _sphere_share(fit, band) == 1.0 and _sphere_share(fit, whole) >= 0.95

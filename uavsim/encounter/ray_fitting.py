@@ -24,7 +24,8 @@ unbounded). This module keeps the rays and fits them per track:
 - **Association** (each fitting tick): a point tracker splits a large or
   densely scanned obstacle into several tracks, the young ones with large
   velocity errors. The tracks within ``max_range_m`` of the aircraft are
-  taken in order of their velocity std, smallest first; each takes the hits
+  taken in order of their credible velocity std (below), smallest first;
+  each takes the hits
   not yet taken whose point lies within ``association_radius_m`` of its
   position extrapolated to the hit's time, moves them to the fit time with its
   velocity and splits them into obstacles by single linkage (``LINK_M``,
@@ -34,18 +35,31 @@ unbounded). This module keeps the rays and fits them per track:
   the group's radius of the group's centre at the ray's time. Then every
   track takes the fit of the nearest obstacle fitted in the tick (within
   ``association_radius_m`` of its hits): a fragment track holds the whole
-  obstacle, fitted with the most certain velocity near it, not only the
+  obstacle, fitted with the most credible velocity near it, not only the
   returns nearest to it (the points fitter gives each return to its nearest
   track). Two obstacles closer than ``LINK_M`` are one group: one
   superellipsoid need not hold both.
 - **Motion**: each ray is moved to the fit time with the track velocity
   (origin and hit alike), so a moving obstacle's rays are those of one shape.
-  The velocity's own error moves an old ray by sigma_v x age (sigma_v: the
-  largest velocity std of the fitting track): rays are kept up to the age
-  where that reaches ``MOTION_SIGMA_MAX_M`` (at most ``WINDOW_S``), and the fit's
-  range sigma is sqrt(sigma_r^2 + (sigma_v x age_max)^2) (the misses'
-  tolerance and the margins grow with it: a wrong free-space constraint would
-  cut into the obstacle, a larger tolerance only lets the shape grow).
+  The velocity's own error moves an old ray by sigma_v x age. sigma_v is the
+  *credible* std (``credible_sigma_v``): the filter's largest velocity std,
+  but at least D / (track age), D = 2 ``max_semi_axis_m`` (the aircraft
+  class's largest extent). A point filter on an extended obstacle follows a
+  return that slides over its surface (a scan line over a face, a laser
+  spot over a ball), up to D over the track's age, so its velocity can be
+  off by D / age whatever its covariance says: in the closed loop, tracks
+  0.2-0.9 s old were 7-40 m/s off with filter stds of 0.4-0.8 m/s, and
+  their rays, moved 0.5 s, lay metres off the obstacle. Rays are kept up to
+  the age where sigma_v x age reaches ``MOTION_SIGMA_MAX_M`` (at most
+  ``WINDOW_S``); where that window holds fewer than ``min_points`` hits,
+  the newest ``min_points`` hits of the filter's own window are taken
+  instead, and their motion error beyond ``MOTION_SIGMA_MAX_M`` is carried
+  by the planner's sphere (``RayFit.motion_m`` = ``MOTION_K`` x the excess,
+  added to its radius: the shape cannot hold an obstacle its rays were moved
+  off). The fit's range sigma is sqrt(sigma_r^2 + min(sigma_v x age_max,
+  ``MOTION_SIGMA_MAX_M``)^2) (the misses' tolerance and the margins grow with
+  it: a wrong free-space constraint would cut into the obstacle, a larger
+  tolerance only lets the shape grow).
 - **Scans** (``fit_rays`` takes each scan's silhouette between its misses and
   hits, as one beam grid): keyed on the sensor's own sweep, a lidar's sweep
   index k // rays_per_sweep of its ray number k = round(t rate_hz) (a sweep
@@ -64,7 +78,10 @@ unbounded). This module keeps the rays and fits them per track:
   first; where an axis then ends at that prior, it is refitted with its own,
   kept if that fit holds ``HOLDS_MIN`` of the first (growing one hidden
   axis to a large prior first can let free space stop the others short of
-  the obstacle). ``RayFit.prior_class`` says which prior was used.
+  the obstacle); else the shape is the first fit's and the planner's sphere
+  the one holding both fits' spheres (``enclosing_sphere``: a structure the
+  aircraft prior cannot hold, a tower, stays held). ``RayFit.prior_class``
+  says which prior was used ("moving", "stationary", "either": both).
 - **Budget**: the points fitter's (``ShapeFittingConfig``): at most one fit per
   track and tick, within ``max_range_m``, with >= ``min_points`` hits, a refit
   only with enough new hits; the newest whole scans of at most
@@ -78,8 +95,12 @@ The planner gets a sphere (``uavsim.encounter.perception``), as it gets the
 point fit's: the safe shape's bounding sphere, or, where a semi-axis across
 the rays is bounded only by the size prior, the sphere that holds the shape
 and its mirror images across the hits (``planner_sphere``: the rays of a scan
-plane cutting a ball above or below its centre are the same). A track with
-no ray fit keeps its point fit (``uavsim.encounter.closed_loop``).
+plane cutting a ball above or below its centre are the same), radius
++ ``RayFit.motion_m``. A track with no ray fit keeps its point fit
+(``uavsim.encounter.closed_loop``): in the loop, at the ray fits' times,
+the point fit of the same track held the obstacle less often than the ray
+fit's sphere, and the ``prior_radius_m`` sphere at the track never (notes
+of issue 19), so a ray fit is given whenever one is made.
 """
 
 from __future__ import annotations
@@ -100,14 +121,25 @@ from sensors.shapes.fitting import FitConfig
 from sensors.shapes.safe_fit import SafeFit, SafetyConfig, fit_rays
 from sensors.shapes.scoring import sample_interior
 
-__all__ = ["WINDOW_S", "MAX_MISSES", "MOTION_SIGMA_MAX_M", "LINK_M", "HOLDS_MIN", "ACROSS_COS", "RayFit", "RayFitting",
-           "is_beam_sensor", "planner_sphere", "whole_scans", "holds"]
+__all__ = ["WINDOW_S", "MAX_MISSES", "MOTION_SIGMA_MAX_M", "MOTION_K", "LINK_M", "HOLDS_MIN", "ACROSS_COS", "RayFit",
+           "RayFitting", "credible_sigma_v", "enclosing_sphere", "is_beam_sensor", "planner_sphere", "whole_scans",
+           "holds"]
 
 WINDOW_S = 3.0  # rays kept [s] (the points fitter's window)
 MAX_MISSES = 1500  # newest misses per track and fit
 LINK_M = 2.0  # hits (moved to the fit time) closer than this are of one obstacle (single linkage)
 MOTION_SIGMA_MAX_M = 0.5  # rays older than this / sigma_v [s] are not used (their motion error)
 HOLDS_MIN = 0.75  # a structure's fit with its larger prior is taken if it holds this share of the aircraft-prior fit
+
+
+MOTION_K = 3.0  # the planner's sphere takes the rays' motion error beyond MOTION_SIGMA_MAX_M at this many sigma
+
+
+def credible_sigma_v(sigma_v: float, age_s: float, extent_m: float) -> float:
+    """The velocity std [m/s] a track's rays are moved with: its filter's ``sigma_v``, but at least
+    ``extent_m`` / ``age_s`` (a point filter on an extended obstacle follows a return that slides over its
+    surface, up to its extent over the track's age: a velocity error its covariance does not hold)."""
+    return max(float(sigma_v), float(extent_m) / max(float(age_s), 1e-3))
 
 
 def is_beam_sensor(sensor: Any) -> bool:
@@ -129,8 +161,9 @@ class RayFit:
     n_misses: int
     range_sigma_m: float  # the fit's range sigma: the sensors' with the motion error (module docstring)
     hits_m: np.ndarray  # the hit points fitted, moved to t_ref_s with the track velocity (n_hits, 3) [m]
-    prior_class: str  # "stationary" or "moving": whose size prior bounded the hidden axes
+    prior_class: str  # "stationary", "moving" or "either": whose size prior bounded the hidden axes (module docstring)
     mirrored: tuple[int, ...] = ()  # the semi-axes the planner's sphere holds on both sides of the hits
+    motion_m: float = 0.0  # the rays' motion error beyond MOTION_SIGMA_MAX_M, added to the planner's radius [m]
 
 
 NCOL = 12  # a ray's row: time, sensor index, origin (3), direction (3), range (inf: miss), 2 unused, scan key
@@ -243,13 +276,30 @@ class RayFitting:
         live_near = np.linalg.norm(now - own_position, axis=1) <= sf.max_range_m  # far tracks are not fitted
         taken = np.zeros(len(th), dtype=bool)
         groups_made: list[tuple[np.ndarray, RayFit]] = []
-        for j in np.argsort(sig_v, kind="stable").tolist():
+        # each track's velocity std as credible (credible_sigma_v), then the tracks in its order, smallest first
+        near_all, sv_all = {}, sig_v.copy()
+        for j in np.flatnonzero(live_near).tolist():
+            pred = pos[j][None, :] + vel[j][None, :] * (th - tref[j])[:, None]
+            near_all[j] = np.linalg.norm(pts - pred, axis=1) <= sf.association_radius_m
+            sv_all[j] = credible_sigma_v(sig_v[j], float(getattr(tracks[j], "age_s", math.inf)),
+                                         2.0 * sf.max_semi_axis_m)   # the aircraft class's largest extent
+        for j in np.argsort(sv_all, kind="stable").tolist():
             if not live_near[j]:
                 continue
             tr = tracks[j]
-            age_max = WINDOW_S if sig_v[j] * WINDOW_S <= MOTION_SIGMA_MAX_M else MOTION_SIGMA_MAX_M / sig_v[j]
-            pred = pos[j][None, :] + vel[j][None, :] * (th - tref[j])[:, None]
-            sel = ~taken & (np.linalg.norm(pts - pred, axis=1) <= sf.association_radius_m) & (th >= t_s - age_max)
+            near = ~taken & near_all[j]
+            sv = float(sv_all[j])
+            age_max = WINDOW_S if sv * WINDOW_S <= MOTION_SIGMA_MAX_M else MOTION_SIGMA_MAX_M / sv
+            sel = near & (th >= t_s - age_max)
+            if int(np.sum(sel)) < sf.min_points:
+                # too few hits within the credible window: the newest min_points hits of the track's own window
+                # (its filter's std), their motion error beyond MOTION_SIGMA_MAX_M carried by the planner's sphere
+                a_f = WINDOW_S if sig_v[j] * WINDOW_S <= MOTION_SIGMA_MAX_M else MOTION_SIGMA_MAX_M / sig_v[j]
+                own = near & (th >= t_s - a_f)
+                if int(np.sum(own)) >= sf.min_points:
+                    t_k = float(np.sort(th[own])[-sf.min_points])
+                    age_max = t_s - t_k
+                    sel = near & (th >= t_k)
             taken |= sel   # the hits are this track's to fit (a less certain track near it gets its fits)
             n_sel = int(np.sum(sel))
             t_last, n_last = self._fit_n.get(tr.track_id, (-math.inf, 0))
@@ -267,8 +317,10 @@ class RayFitting:
                 centre = moved[g].mean(axis=0)
                 reach = sf.association_radius_m + float(np.max(np.linalg.norm(moved[g] - centre, axis=1)))
                 misses = fresh[self._near_segment(fresh, centre, vel[j], t_s, reach)][-MAX_MISSES:]
-                sigma = math.hypot(self.config.range_sigma_m, sig_v[j] * min(age_max, t_s - float(hits[0, 0])))
-                fit = self._fit(t_s, tr.track_id, vel[j], hits, misses, sigma, moved[g], stationary)
+                motion = sv * min(age_max, t_s - float(hits[0, 0]))   # the velocity's error over the rays' age [m]
+                sigma = math.hypot(self.config.range_sigma_m, min(motion, MOTION_SIGMA_MAX_M))
+                fit = self._fit(t_s, tr.track_id, vel[j], hits, misses, sigma, moved[g], stationary,
+                                MOTION_K * max(motion - MOTION_SIGMA_MAX_M, 0.0))
                 if fit is not None:
                     groups_made.append((moved[g], fit))
         if not groups_made:
@@ -288,7 +340,7 @@ class RayFitting:
         return np.linalg.norm(M[:, 2:5] + M[:, 5:8] * s[:, None] - c, axis=1) <= radius_m
 
     def _fit(self, t_s: float, track_id: int, v: np.ndarray, hits: np.ndarray, misses: np.ndarray,
-             sigma_m: float, moved: np.ndarray, stationary: bool = False) -> RayFit | None:
+             sigma_m: float, moved: np.ndarray, stationary: bool = False, motion_m: float = 0.0) -> RayFit | None:
         """The safe fit of one obstacle's rays, moved to ``t_s`` with velocity ``v`` (``moved``: its hit points
         so moved), warm-started from the track's last fit if that lies on these hits; None if it fails."""
         rays = np.vstack([hits, misses])
@@ -321,13 +373,21 @@ class RayFitting:
                 big = None
             if big is not None and holds(big.shape, safe.shape, self.seed + track_id) >= HOLDS_MIN:
                 safe, prior_class = big, "stationary"
+            elif big is not None:
+                other, prior_class = big, "either"
         sh = safe.shape
         h = np.isfinite(rays[:, 8])
-        centre, radius, mirrored = planner_sphere(sh, safe.axes, moved, np.mean(rays[h, 2:5] + shift[h], axis=0))
+        origin = np.mean(rays[h, 2:5] + shift[h], axis=0)
+        centre, radius, mirrored = planner_sphere(sh, safe.axes, moved, origin)
+        if prior_class == "either":   # a structure or not: the sphere that holds both fits' spheres
+            c2, r2, _ = planner_sphere(other.shape, other.axes, moved, origin)
+            centre, radius = enclosing_sphere(centre, radius, c2, r2)
+        radius += motion_m
         if not (math.isfinite(radius) and radius <= self.sf.max_fit_radius_m and np.all(np.isfinite(centre))):
             self.n_bad_fits += 1
             return None
-        return RayFit(centre, t_s, radius, sh, safe, len(hits), len(misses), sigma_m, moved, prior_class, mirrored)
+        return RayFit(centre, t_s, radius, sh, safe, len(hits), len(misses), sigma_m, moved, prior_class, mirrored,
+                      motion_m)
 
 
 ACROSS_COS = 0.5  # an axis more than 60 deg off the line of sight runs across the rays
@@ -356,6 +416,18 @@ def planner_sphere(shape, axes, hits: np.ndarray, origin: np.ndarray) -> tuple[n
             new += frame[i] * (float(np.mean(hits @ frame[i])) - float(c @ frame[i]))
             mirrored.append(i)
     return new, float(shape.bounding_radius_m) + float(np.linalg.norm(new - c)), tuple(mirrored)
+
+
+def enclosing_sphere(c1: np.ndarray, r1: float, c2: np.ndarray, r2: float) -> tuple[np.ndarray, float]:
+    """The smallest sphere (centre [m], radius [m]) holding the spheres (c1, r1) and (c2, r2)."""
+    c1, c2 = np.asarray(c1, dtype=float), np.asarray(c2, dtype=float)
+    d = float(np.linalg.norm(c2 - c1))
+    if d + r2 <= r1:
+        return c1.copy(), float(r1)
+    if d + r1 <= r2:
+        return c2.copy(), float(r2)
+    r = 0.5 * (d + r1 + r2)
+    return c1 + (c2 - c1) * ((r - r1) / d), r
 
 
 def holds(outer, inner, seed: int, n: int = 2000) -> float:
