@@ -156,3 +156,37 @@ def test_moving_set_floats_equal_the_array_arithmetic_byte_for_byte():
         pol.zones_xyz(1.0, 0.0, 20.0, 0.0, float("nan"), 0.0, 0.0)
     with pytest.raises(ValueError, match="bounding_radius_m"):
         pol.zones_xyz(-1.0, 0.0, 20.0, 0.0, 1.0, 0.0, 0.0)
+
+
+def test_tracks_sharing_one_ray_fit_are_one_obstacle_moving_with_the_fits_velocity():
+    """Three fragment tracks of one ball share its ray fit (made with track 7's velocity); the planner gets one
+    obstacle: track 7's id, the fit's centre moved with the fit's velocity, both array paths alike. A track with
+    its own fit (no velocity) and one without keep their own velocities (the points path). Before, each fragment
+    was an obstacle moving with its own velocity, tens of m/s off: phantoms crossing the path."""
+    from types import SimpleNamespace
+
+    from planners.zones import ZonePolicy
+    from sensors.tracking.track import Track
+    from uavsim.encounter.perception import track_obstacles
+
+    def track(i, v):
+        return Track(i, np.array([0.0, 100.0, 50.0, *v]), np.eye(6), 1.0, 0.0, 3, 1.0, False)
+
+    tracks = [track(3, (30.0, -40.0, 5.0)), track(7, (0.0, -10.0, 0.0)), track(9, (-25.0, 20.0, 0.0)),
+              track(11, (1.0, 2.0, 0.0)), track(12, (0.0, 5.0, 0.0))]
+    shared = SimpleNamespace(center_m=np.array([1.0, 99.0, 50.0]), t_ref_s=1.0, bounding_radius_m=4.0,
+                             velocity_mps=np.array([0.0, -10.0, 0.0]), track_id=7)
+    own_fit = SimpleNamespace(center_m=np.array([50.0, 0.0, 50.0]), t_ref_s=1.0, bounding_radius_m=3.0)
+    fits = {3: shared, 7: shared, 9: shared, 11: own_fit}
+    pol, t_s = ZonePolicy(), 1.5
+    for cov in (False, True):
+        rows: list = []
+        ids, P, W = track_obstacles(tracks, fits, 2.0, pol, t_s, np.array([0.0, 15.0, 0.0]), rows,
+                                    with_covariance=cov).lists()[:3]
+        assert list(ids) == [7, 11, 12] and len(rows) == 3
+        assert list(P[0]) == [1.0, 94.0, 50.0] and list(W[0]) == [0.0, -10.0, 0.0]
+        assert list(W[1]) == [1.0, 2.0, 0.0] and list(P[1]) == [50.5, 1.0, 50.0]
+        assert list(W[2]) == [0.0, 5.0, 0.0]
+    # the fit's own track gone: the first track sharing it stands for the obstacle
+    ids = track_obstacles([tracks[0], tracks[2]], fits, 2.0, pol, t_s, np.array([0.0, 15.0, 0.0])).lists()[0]
+    assert list(ids) == [3]

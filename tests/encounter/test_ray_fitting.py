@@ -389,6 +389,8 @@ def test_the_hits_are_moved_with_the_most_credible_velocity_near_them():
     made, ball, centre = _young_wrong_track_fit(np.array([6.0, 0.0, 6.0]), 0.25, with_good=True)
     assert set(made) == {1, 2} and made[1] is made[2]
     fit = made[2]
+    # the fit says whose velocity moved its rays: the planner's one obstacle for both tracks moves with it
+    assert fit.track_id == 2 and np.array_equal(fit.velocity_mps, BALL_V)
     d = np.linalg.norm(fit.hits_m - centre, axis=1) - 2.0
     assert float(np.mean(d <= 3.0 * fit.range_sigma_m + 0.3)) >= 0.95
     assert _sphere_share(fit, ball) >= 0.95 and float(np.mean(fit.shape.contains(ball))) >= 0.9

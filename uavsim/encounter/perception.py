@@ -34,13 +34,18 @@ __all__ = ["track_obstacles", "truth_obstacles"]
 def track_obstacles(tracks, fits: dict[int, Any], prior_radius_m: float, policy: ZonePolicy, t_s: float,
                     v_own: np.ndarray, rows: list | None = None, with_covariance: bool = False) -> ObstacleSet:
     """``sensors`` mode: the tracks (and their fits: ``center_m``, ``t_ref_s``, ``bounding_radius_m``) as
-    obstacles at ``t_s``; ``rows`` (if given) gets one track-log row per track; ``with_covariance``: each
-    with its track's 6x6 state covariance (the predictive planners' margins)."""
+    obstacles at ``t_s``; ``rows`` (if given) gets one track-log row per obstacle; ``with_covariance``: each
+    with its track's 6x6 state covariance (the predictive planners' margins).
+
+    A fit that carries its own ``velocity_mps`` and ``track_id`` (a ray fit shared by the tracks of one
+    obstacle, ``uavsim.encounter.ray_fitting``) is one obstacle moving with that velocity, given once, under
+    its own track's id where that track is live (else the first of the tracks sharing it)."""
+    tracks = _one_per_fit(tracks, fits)
     if not with_covariance:
         return _moving_set(tracks, fits, prior_radius_m, policy, t_s, v_own, rows)
     states = []
     for tr in tracks:
-        v = tr.velocity_mps
+        v = _velocity(tr, fits)
         centre, radius, fitted = _centre_radius(tr, fits, prior_radius_m, t_s)
         states.append(ObstacleState(tr.track_id, centre, v, policy.zones(radius, v_own, v), ObstacleKind.MOVING,
                                     covariance=tr.covariance))
@@ -51,12 +56,37 @@ def track_obstacles(tracks, fits: dict[int, Any], prior_radius_m: float, policy:
 
 def _centre_radius(tr, fits: dict[int, Any], prior_radius_m: float, t_s: float) -> tuple[np.ndarray, float, bool]:
     """A track's obstacle centre at t_s [m], its radius [m] and whether a fit gave them: the fit's centre
-    moved with the track's velocity and its bounding radius (at least the prior), else the track itself."""
-    v = tr.velocity_mps
+    moved with the fit's velocity (``_velocity``) and its bounding radius (at least the prior), else the
+    track itself."""
+    v = _velocity(tr, fits)
     fit = fits.get(tr.track_id)
     if fit is not None:
         return fit.center_m + v * (t_s - fit.t_ref_s), max(fit.bounding_radius_m, prior_radius_m), True
     return tr.position_m + v * (t_s - tr.t_s), prior_radius_m, False
+
+
+def _velocity(tr, fits: dict[int, Any]) -> np.ndarray:
+    """The obstacle velocity of a track [m/s]: its fit's own (``velocity_mps``) if the fit has one, else the
+    track's."""
+    v = getattr(fits.get(tr.track_id), "velocity_mps", None)
+    return tr.velocity_mps if v is None else v
+
+
+def _one_per_fit(tracks, fits: dict[int, Any]) -> list:
+    """The tracks to give the planner: all, except that the tracks sharing one fit with a ``track_id``
+    count once (its own track if live, else the first of them)."""
+    shared: dict[int, list] = {}
+    for tr in tracks:
+        fit = fits.get(tr.track_id)
+        if getattr(fit, "track_id", None) is not None:
+            shared.setdefault(id(fit), []).append(tr)
+    if not shared:
+        return tracks if isinstance(tracks, list) else list(tracks)
+    keep = set()
+    for group in shared.values():
+        owner = fits[group[0].track_id].track_id
+        keep.add(id(next((tr for tr in group if tr.track_id == owner), group[0])))
+    return [tr for tr in tracks if getattr(fits.get(tr.track_id), "track_id", None) is None or id(tr) in keep]
 
 
 def _log_row(t_s: float, tr, c: list, w: list, radius: float, fitted: bool) -> tuple:
@@ -81,6 +111,9 @@ def _moving_set(tracks, fits: dict[int, Any], prior_radius_m: float, policy: Zon
             x, y, z, wx, wy, wz = st.tolist()
             fit = fits.get(tr.track_id)
             cm = None if fit is None else fit.center_m
+            fv = getattr(fit, "velocity_mps", None)
+            if fv is not None:   # a shared ray fit: the obstacle moves with the fit's velocity
+                wx, wy, wz = (float(u) for u in fv)
             if fit is None:
                 dt = tf - float(tr.t_s)
                 c, radius, fitted = [x + wx * dt, y + wy * dt, z + wz * dt], prior_radius_m, False
@@ -95,7 +128,7 @@ def _moving_set(tracks, fits: dict[int, Any], prior_radius_m: float, policy: Zon
             w = [wx, wy, wz]
             zones = zones_xyz(radius, own[0], own[1], own[2], wx, wy, wz)
         else:
-            v = tr.velocity_mps
+            v = _velocity(tr, fits)
             centre, radius, fitted = _centre_radius(tr, fits, prior_radius_m, t_s)
             c, w = centre.tolist(), v.tolist()
             zones = policy.zones(radius, v_own, v)

@@ -100,7 +100,11 @@ plane cutting a ball above or below its centre are the same), radius
 (``uavsim.encounter.closed_loop``): in the loop, at the ray fits' times,
 the point fit of the same track held the obstacle less often than the ray
 fit's sphere, and the ``prior_radius_m`` sphere at the track never (notes
-of issue 19), so a ray fit is given whenever one is made.
+of issue 19), so a ray fit is given whenever one is made. The tracks sharing
+one ray fit are one obstacle for the planner, moving with the velocity its
+rays were moved with (``RayFit.velocity_mps``, ``RayFit.track_id``): a young
+fragment track's own velocity can be tens of m/s off, and moved with it the
+shared sphere became a phantom obstacle crossing the aircraft's path.
 """
 
 from __future__ import annotations
@@ -164,6 +168,8 @@ class RayFit:
     prior_class: str  # "stationary", "moving" or "either": whose size prior bounded the hidden axes (module docstring)
     mirrored: tuple[int, ...] = ()  # the semi-axes the planner's sphere holds on both sides of the hits
     motion_m: float = 0.0  # the rays' motion error beyond MOTION_SIGMA_MAX_M, added to the planner's radius [m]
+    velocity_mps: np.ndarray | None = None  # the velocity the rays were moved with: the obstacle's for the planner
+    track_id: int | None = None  # the track whose velocity that is (the planner's one obstacle for the fit)
 
 
 NCOL = 12  # a ray's row: time, sensor index, origin (3), direction (3), range (inf: miss), 2 unused, scan key
@@ -387,7 +393,7 @@ class RayFitting:
             self.n_bad_fits += 1
             return None
         return RayFit(centre, t_s, radius, sh, safe, len(hits), len(misses), sigma_m, moved, prior_class, mirrored,
-                      motion_m)
+                      motion_m, np.array(v, dtype=float), int(track_id))
 
 
 ACROSS_COS = 0.5  # an axis more than 60 deg off the line of sight runs across the rays
