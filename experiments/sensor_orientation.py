@@ -45,7 +45,10 @@ instead of 590 in a 30 x 20 run on a plateau-shaped test function).
 Every encounter is one run of ``uavsim.sweep`` (resumable JSONL in
 ``DIR/encounters.jsonl``): an interrupted study restarts without flying a
 finished encounter again, and the GA and DE share the encounters of their
-common initial population. The cache knows configurations, not code:
+common initial population. The designs of one encounter share its random
+numbers (common random numbers: ``seed_stream``), and a generation's designs of
+one encounter are flown with their common start once
+(``uavsim.encounter.shared_prefix``; the same records as flying each alone). The cache knows configurations, not code:
 delete the folder to fly again after changing the closed loop.
 """
 
@@ -77,11 +80,13 @@ from experiments.results import Check, Finding, verdicts, write_results
 from uavsim.encounter.generators import RandomEncounterParams, random_encounters
 from uavsim.encounter.metrics import aggregate
 from uavsim.encounter.scenario import load_scenario, scenario_to_dict
+from uavsim.encounter.shared_prefix import group_key
 from uavsim.paths import scenarios_dir
 from uavsim.provenance import jsonable as _jsonable
-from uavsim.sweep import ResultStore, RunSpec, WorkerPool, run_sweep
+from uavsim.sweep import Grouping, ResultStore, RunSpec, WorkerPool, run_sweep
 
 RUN_FN = "experiments.sensor_orientation:timed_run"
+GROUP_FN = "uavsim.encounter.shared_prefix:run_group"   # the designs of one encounter, their common start flown once
 WARM_UP = "uavsim.encounter.warm_up:warm_up_process"
 SCENARIOS_DIR = scenarios_dir()
 ANGLE_DECIMALS = 1  # sensor angles are flown rounded to 0.1 deg (the thesis reports its optima to 0.1 deg)
@@ -188,6 +193,8 @@ class StudyConfig:
     airspeed_mps: float = 15.0
     n_obstacles_max: int = 5
     workers: int = 2
+    common_random_numbers: bool = True   # every design of one encounter draws alike (False: the seeds before 2026-12-21)
+    shared_start: bool = True            # fly a generation's designs of one encounter with their common start once
 
     def __post_init__(self) -> None:
         for name in ("n_scenarios", "population_size", "generations", "workers", "n_obstacles_max"):
@@ -238,12 +245,21 @@ class EncounterBank:
     encounters go to one warmed pool of ``workers`` processes kept for the whole study
     (``uavsim.sweep.WorkerPool``: no start-up, kernel loading or world assembly per generation).
     ``close()`` (or ``with``) releases both.
+
+    Every design of one encounter draws the same random numbers (``seed_stream`` = the encounter's name:
+    common random numbers, so two designs' difference is theirs, not their noise's), and with ``share``
+    (the default) the designs of one encounter asked for together are flown with their common start once
+    (``uavsim.encounter.shared_prefix``: until a design's lasers could first see anything, its flight is
+    every other's); the records are those of flying each design alone, bit for bit.
     """
 
-    def __init__(self, scenario_list: list[dict[str, Any]], out_dir: Path, workers: int) -> None:
+    def __init__(self, scenario_list: list[dict[str, Any]], out_dir: Path, workers: int, share: bool = True,
+                 common_random_numbers: bool = True) -> None:
         self.scenarios = scenario_list
+        self.common_random_numbers = common_random_numbers
         self.path = Path(out_dir) / "encounters.jsonl"
         self.workers = workers
+        self.grouping = Grouping(group_key, GROUP_FN) if share else None
         self.flown = 0
         self.wall_s = 0.0
         self.cpu_s: dict[str, float] = {}  # per encounter key
@@ -267,6 +283,8 @@ class EncounterBank:
         for j, sc in enumerate(self.scenarios):
             cfg = copy.deepcopy(sc)
             cfg["sensors"] = copy.deepcopy(sensors)
+            if self.common_random_numbers:   # every design of one encounter draws alike
+                cfg["seed_stream"] = sc["name"]
             runs.append(RunSpec(cfg, {"scenario": j, "sensors": [
                 [s["name"], s["azimuth_deg"], s["elevation_deg"]] for s in sensors]}))
         return runs
@@ -276,7 +294,7 @@ class EncounterBank:
         flat = [r for rs in per for r in rs]
         t0 = time.perf_counter()
         summary = run_sweep(flat, RUN_FN, self.store, backend="process" if self.pool is not None else "serial",
-                            pool=self.pool, progress=False)
+                            pool=self.pool, progress=False, grouping=self.grouping)
         self.wall_s += time.perf_counter() - t0
         self.flown += summary.executed
         out = []
@@ -377,7 +395,7 @@ def run_baselines(out_dir: str | Path, seed: int = 0, workers: int = 2,
     scen = scenarios(cfg, seed)
     t0 = time.perf_counter()
     tables = []
-    with EncounterBank(scen, out, workers) as bank:
+    with EncounterBank(scen, out, workers, cfg.shared_start, cfg.common_random_numbers) as bank:
         for kind in SensorSet:
             confs = thesis_configurations(kind)
             aggs = bank.score([c[1] for c in confs])
@@ -393,7 +411,7 @@ def run_baselines(out_dir: str | Path, seed: int = 0, workers: int = 2,
         Finding("Table 8.1 order in 3-D: two radars at 34.6 deg beat one radar",
               radars[2]["fitness_3d"], f"< {radars[0]['fitness_3d']}", "", radars[2]["fitness_3d"] < radars[0]["fitness_3d"]),
         Finding("Table 8.3 in 3-D: two lasers alone have more close calls than one radar (thesis 62 % vs 22 %)",
-              mixed[1]["close_call_pct_3d"], f"> {mixed[0]['close_call_pct_3d']}", "%",
+              mixed[1]["close_call_pct_3d"], f"> {mixed[0]['close_call_pct_3d']:g}", "%",
               mixed[1]["close_call_pct_3d"] > mixed[0]["close_call_pct_3d"]),
     ]
     figures = {"tables": tables, "encounters_flown": bank.flown, "wall_s": wall,
@@ -481,7 +499,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, sets: tuple[str
     kinds = [SensorSet(s) for s in (sets if sets is not None else [k.value for k in SensorSet])]
     t0 = time.perf_counter()
     scen = scenarios(cfg, seed)
-    with EncounterBank(scen, out, cfg.workers) as bank:
+    with EncounterBank(scen, out, cfg.workers, cfg.shared_start, cfg.common_random_numbers) as bank:
         studies = [study_symmetric(k, bank, cfg, seed) for k in kinds]
         free_result = study_free(bank, cfg, seed) if free else None
     wall = time.perf_counter() - t0
@@ -603,7 +621,7 @@ def measure_cost(out_dir: str | Path, seed: int = 0, workers: int = 2,
     cfg = config if config is not None else StudyConfig(workers=workers)
     scen = scenarios(cfg, seed)
     t0 = time.perf_counter()
-    with EncounterBank(scen, out, workers) as bank:
+    with EncounterBank(scen, out, workers, cfg.shared_start, cfg.common_random_numbers) as bank:
         (agg,) = bank.score([one_radar()])
     wall = time.perf_counter() - t0
     cpu = [v for v in bank.cpu_s.values() if math.isfinite(v)]
@@ -630,11 +648,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--generations", type=int, default=None, help="GA generations (default 20)")
     ap.add_argument("--baselines-only", action="store_true",
                     help="fly every configuration of Tables 8.1-8.3 on the 50 scenarios, without optimising")
+    ap.add_argument("--independent-seeds", action="store_true",
+                    help="seed every encounter by its whole config, as before 2026-12-21 (no common random numbers "
+                         "across designs, so no shared start either)")
+    ap.add_argument("--no-shared-start", action="store_true",
+                    help="fly every design from the start (the same records, slower: the reference)")
     args = ap.parse_args(argv)
+    seeding = {"common_random_numbers": not args.independent_seeds, "shared_start": not args.no_shared_start}
     if args.baselines_only:
-        return finish(run_baselines(args.out, seed=args.seed, workers=args.workers), args.out)
+        return finish(run_baselines(args.out, seed=args.seed, workers=args.workers,
+                                    config=StudyConfig(workers=args.workers, **seeding)), args.out)
     if args.cost_only:
-        doc = measure_cost(args.out, seed=args.seed, workers=args.workers)
+        doc = measure_cost(args.out, seed=args.seed, workers=args.workers,
+                           config=StudyConfig(workers=args.workers, **seeding))
         print(json.dumps({**doc, "projected_full_optimisation_min": doc["projected_full_optimisation_s"] / 60,
                           "projected_full_optimisation_plateau_min": doc["projected_full_optimisation_plateau_s"] / 60},
                          indent=2))
@@ -642,7 +668,7 @@ def main(argv: list[str] | None = None) -> int:
     base = QUICK if args.quick else StudyConfig()
     sizes = {k: v for k, v in (("n_scenarios", args.scenarios), ("population_size", args.population),
                                ("generations", args.generations)) if v is not None}
-    cfg = StudyConfig(**{**base.__dict__, "workers": args.workers, **sizes})
+    cfg = StudyConfig(**{**base.__dict__, "workers": args.workers, **sizes, **seeding})
     res = run(args.out, quick=args.quick, seed=args.seed, sets=tuple(s for s in args.sets.split(",") if s),
               free=not args.no_free, config=cfg)
     print(f"projected full optimisation: {res['figures']['projected_full_optimisation_s'] / 60:.1f} min")

@@ -239,6 +239,67 @@ def execute_run(run_fn: str | RunFn, config: dict[str, Any]) -> tuple[str, dict[
     return key, result, time.perf_counter() - t0, provenance(key, config.get("seed"))
 
 
+GroupFn = Callable[[list[dict[str, Any]], list[np.random.SeedSequence]], list[dict[str, Any]]]
+
+
+@dataclass(frozen=True)
+class Grouping:
+    """Runs that share work, flown together: ``key(config)`` names the group a run may join (None: it flies
+    alone); ``fn(configs, seeds) -> results`` (a callable or ``"module:function"``) flies one group and
+    returns, for each run, exactly what the sweep's run function would return for it alone; at most
+    ``max_size`` runs per group (``uavsim.encounter.shared_prefix``: a study's sensor designs of one
+    encounter). Each run is still stored under its own key."""
+
+    key: Callable[[dict[str, Any]], Any]
+    fn: str | GroupFn
+    max_size: int = 30
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.max_size, int) or self.max_size < 1:
+            raise ValueError(f"Grouping.max_size = {self.max_size!r}: must be an integer >= 1")
+
+
+def execute_group(group_fn: str | GroupFn, configs: list[dict[str, Any]]) -> list[tuple[str, dict[str, Any], float,
+                                                                                      dict[str, Any]]]:
+    """Run one group of configs (in whatever process): one (key, result, wall seconds, provenance) per config,
+    the group's wall time shared evenly."""
+    fn = resolve_run_fn(group_fn)  # type: ignore[arg-type]
+    t0 = time.perf_counter()
+    results = fn(configs, [run_seed_sequence(c) for c in configs])  # type: ignore[call-arg]
+    if len(results) != len(configs):
+        raise RuntimeError(f"group function {group_fn!r} returned {len(results)} results for {len(configs)} runs")
+    wall = (time.perf_counter() - t0) / len(configs)
+    out = []
+    for c, r in zip(configs, results):
+        key = config_hash(c)
+        out.append((key, json.loads(json.dumps(jsonable(r), sort_keys=True, allow_nan=False)), wall,
+                    provenance(key, c.get("seed"))))
+    return out
+
+
+def _tasks(todo: Sequence[RunSpec], run_fn: str | RunFn, grouping: Grouping | None) -> list[tuple[Callable, tuple]]:
+    """The work of a sweep: (function, args) per task; each task returns a list of records' parts."""
+    if grouping is None:
+        return [(_one, (run_fn, r.config)) for r in todo]
+    alone, groups = [], {}
+    for r in todo:
+        g = grouping.key(r.config)
+        if g is None:
+            alone.append(r)
+        else:
+            groups.setdefault(g, []).append(r.config)
+    tasks: list[tuple[Callable, tuple]] = []
+    for configs in groups.values():
+        for i in range(0, len(configs), grouping.max_size):
+            part = configs[i:i + grouping.max_size]
+            tasks.append((execute_group, (grouping.fn, part)) if len(part) > 1 else (_one, (run_fn, part[0])))
+    return tasks + [(_one, (run_fn, r.config)) for r in alone]
+
+
+def _one(run_fn: str | RunFn, config: dict[str, Any]) -> list[tuple[str, dict[str, Any], float, dict[str, Any]]]:
+    return [execute_run(run_fn, config)]
+
+
 def _warm_worker(warm_up: str | None) -> None:
     """Pool initializer: run the warm-up function (``module:function``) once in the new worker."""
     if warm_up:
@@ -358,6 +419,7 @@ def run_sweep(
     progress: bool = True,
     start_method: str = "spawn",
     pool: WorkerPool | None = None,
+    grouping: Grouping | None = None,
 ) -> SweepSummary:
     """Run every not-yet-finished run, appending each result as it finishes.
 
@@ -367,6 +429,8 @@ def run_sweep(
     ``os.cpu_count()``, 'spawn' context; or the given ``pool``, kept open), ``serial`` (this process) or
     ``ray`` (``ray.init(address=address)``; needs ``pip install 'uavsim[ray]'``). ``out_path`` may be an
     open ResultStore (kept open). Runs of one key are flown once (the first one's label is recorded).
+    ``grouping`` (``Grouping``): runs that share work are flown together by its function (local backends;
+    on Ray every run flies alone), each still recorded as it would be alone.
     """
     if backend not in BACKENDS:
         raise ValueError(f"run_sweep.backend = {backend!r}: must be one of {', '.join(BACKENDS)}")
@@ -392,13 +456,15 @@ def run_sweep(
         if not todo:
             pass
         elif backend == "serial":
-            for r in todo:
-                record(*execute_run(run_fn, r.config))
+            for fn, args in _tasks(todo, run_fn, grouping):
+                for rec in fn(*args):
+                    record(*rec)
         elif backend == "process" and pool is not None:
-            futs = [pool.executor.submit(execute_run, run_fn, r.config) for r in todo]
+            futs = [pool.executor.submit(fn, *args) for fn, args in _tasks(todo, run_fn, grouping)]
             try:
                 for f in cf.as_completed(futs):
-                    record(*f.result())
+                    for rec in f.result():
+                        record(*rec)
             except BaseException:
                 for f in futs:   # stop now: the queued runs are not flown unrecorded; the pool stays open
                     f.cancel()
@@ -406,12 +472,14 @@ def run_sweep(
                 raise
         elif backend == "process":
             ctx = multiprocessing.get_context(start_method)
-            n = min(workers or os.cpu_count() or 1, len(todo))
+            tasks = _tasks(todo, run_fn, grouping)
+            n = min(workers or os.cpu_count() or 1, len(tasks))
             with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
-                futs = [ex.submit(execute_run, run_fn, r.config) for r in todo]
+                futs = [ex.submit(fn, *args) for fn, args in tasks]
                 try:
                     for f in cf.as_completed(futs):
-                        record(*f.result())
+                        for rec in f.result():
+                            record(*rec)
                 except BaseException:
                     # a run that raised (or ^C): stop now, do not fly the queued runs unrecorded
                     ex.shutdown(wait=True, cancel_futures=True)
@@ -463,5 +531,5 @@ __all__ = [
     "RunSpec", "grid_runs", "parse_set_option", "read_results", "run_sweep", "execute_run",
     "run_seed_sequence", "ordered_results", "results_fingerprint", "SweepSummary", "progress_bar",
     "ScenarioError", "canonical_json", "BackendUnavailable", "ResultsFileError", "ResultsFileLocked",
-    "WorkerPool", "ResultStore",
+    "WorkerPool", "ResultStore", "Grouping", "execute_group",
 ]

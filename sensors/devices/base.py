@@ -12,6 +12,7 @@ rate, pose from ``runner.pose_at``, delivery after the latency).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -232,20 +233,32 @@ class SensorHook:
     def __init__(self, sensor: Sensor, world) -> None:
         self.sensor = sensor
         self.world = world
-        self.offset_m, self.R_body_sensor = mount_offset(world, sensor.config.mount)
         self.pending: list[Detection] = []
         self.n_measurements = 0
         # only range-rate devices read the sensor velocity
         self.needs_velocity = bool(getattr(sensor.config, "gives_range_rate", False))
-        self._off = tuple(np.asarray(self.offset_m, dtype=float).tolist())
-        self._rbs = tuple(np.asarray(self.R_body_sensor, dtype=float).reshape(9).tolist())
         self.name = sensor.sensor_id
         self.rate_hz = sensor.config.rate_hz
         self.hooks = [self]   # as a group of one (sensors.devices.hooks.DetectionHook)
+        self._set_pose_constants()
+
+    def _set_pose_constants(self) -> None:
+        self.offset_m, self.R_body_sensor = mount_offset(self.world, self.sensor.config.mount)
+        self._off = tuple(np.asarray(self.offset_m, dtype=float).tolist())
+        self._rbs = tuple(np.asarray(self.R_body_sensor, dtype=float).reshape(9).tolist())
         # the compiled pose's constants and scratch: mount (offset; sensor_pose reads only that), R_body_sensor,
         # body rotation, ray
         self._pose_k = (np.array([(*self._off, 1.0, 0.0, 0.0, 0.0, 1.0)]), np.array(self._rbs), np.zeros(9),
                         np.zeros((1, 6)))
+
+    def remount(self, mount: Mount) -> None:
+        """Point the sensor along another mount (its config's ``mount`` replaced; everything else, its
+        Generator and its counters included, kept): what ``uavsim.encounter.shared_prefix`` does to a
+        flight forked before this sensor saw anything."""
+        if not isinstance(mount, Mount):
+            raise ValueError(f"SensorHook.remount mount = {mount!r}: must be a sensors.devices.mount.Mount")
+        self.sensor.config = dataclasses.replace(self.sensor.config, mount=mount)
+        self._set_pose_constants()
 
     def sensor_pose(self, p_body, R_world_body, v_body=None, omega_world=None) -> SensorPose:
         R = np.asarray(R_world_body, dtype=float)

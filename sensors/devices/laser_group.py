@@ -34,6 +34,7 @@ import numpy as np
 from sensors.detection import Detection
 from sensors.devices.base import SensorHook
 from sensors.devices.laser_kernel import CULL_EPS_M, laser_tick_geometry
+from sensors.devices.mount import mount_offset
 from sensors.devices.rangefinder import Rangefinder
 from sensors.frames import SensorPose
 
@@ -108,11 +109,7 @@ class LaserGroupHook:
         self.world = world
         self.hooks = [SensorHook(s, world) for s in sensors]
         self.name = "+".join(h.sensor.sensor_id for h in self.hooks)
-        self._table = np.zeros((len(self.hooks), 8))
-        for n, h in enumerate(self.hooks):
-            cfg = h.sensor.config
-            self._table[n, :3], self._table[n, 3:6] = h.offset_m, h.R_body_sensor[:, 0]
-            self._table[n, 6], self._table[n, 7] = float(cfg.min_range_m), float(cfg.max_range_m)
+        self._table = np.array([self._row(h, h.offset_m, h.R_body_sensor) for h in self.hooks]).reshape(-1, 8)
         self._members = [(h, h.sensor, float(h.sensor.config.min_range_m), float(h.sensor.config.max_range_m))
                          for h in self.hooks]
         cull, planes, spheres, movers, boxes = cull_geometry(world)
@@ -124,6 +121,67 @@ class LaserGroupHook:
         self._rot, self._rays = np.empty(9), np.empty((len(self.hooks), 6))
         self._ray = world.raycaster.ray
         self.miss_sink = None  # sink(sensor_id, t (n,), origins (n, 3), directions (n, 3)) of the misses cast
+        self.watch = None   # set by ``watch_mounts``
+        self._quiet = None
+
+    def _row(self, hook: SensorHook, offset_m: np.ndarray, R_body_sensor: np.ndarray) -> np.ndarray:
+        cfg = hook.sensor.config
+        return np.array([*offset_m, *R_body_sensor[:, 0], float(cfg.min_range_m), float(cfg.max_range_m)])
+
+    def watch_mounts(self, mounts: list[list], on_reach) -> None:
+        """Also cull the rays of other mounts of the members, without casting them: ``mounts[k]`` is one
+        Mount per member (design k). At the first tick where a ray of design k may reach a geom (the exact
+        cull of ``tick``), ``on_reach(t_s, ks)`` is called with the designs reaching, before the members are
+        measured; they are no longer watched (``unwatch``). ``on_reach`` may ``remount`` the members. The
+        watched rows ride in the laser table (the compiled loop's quiet test sees them), so a tick where only
+        a watched ray may hit also comes here. ``uavsim.encounter.shared_prefix`` uses it to fork a flight
+        for each design just before the design could first see anything."""
+        n = len(self.hooks)
+        if len(mounts) * n + n > 63:
+            raise ValueError(f"LaserGroupHook.watch_mounts: {len(mounts)} designs of {n} lasers: at most "
+                             f"{63 // n - 1} (one bit per ray in the cull's mask)")
+        rows = [self._table[:n]]
+        for k, ms in enumerate(mounts):
+            if len(ms) != n:
+                raise ValueError(f"LaserGroupHook.watch_mounts mounts[{k}] has {len(ms)} mounts: must be {n}")
+            for h, m in zip(self.hooks, ms):
+                off, R = mount_offset(self.world, m)
+                rows.append(self._row(h, off, R)[None])
+        self._table = np.concatenate(rows)
+        self._rays = np.empty((len(self._table), 6))
+        if self._quiet is not None:   # before the flight starts: the compiled loop reads the table at its start
+            self._quiet["lasers"] = self._table
+        self.watch = {"designs": list(range(len(mounts))), "on_reach": on_reach}
+
+    def unwatch(self, k: int) -> None:
+        """Stop watching design k: its rows take the first member's row (they cull as it does, so the
+        compiled loop stops no more often than without them; the table keeps its shape, which the compiled
+        loop holds)."""
+        n = len(self.hooks)
+        self.watch["designs"].remove(k)
+        self._table[n + n * k:n + n * (k + 1)] = self._table[0]
+
+    def stop_watching(self) -> None:
+        """No design watched (``unwatch`` of every one)."""
+        n = len(self.hooks)
+        self._table[n:] = self._table[0]
+        self.watch = None
+
+    def remount(self, mounts: list) -> None:
+        """Point the members along other mounts (one Mount per member; ``SensorHook.remount``), in place in
+        the laser table."""
+        for n, (h, m) in enumerate(zip(self.hooks, mounts)):
+            h.remount(m)
+            self._table[n] = self._row(h, h.offset_m, h.R_body_sensor)
+
+    def _reached(self, t_s: float, mask: int) -> None:
+        w, n = self.watch, len(self.hooks)
+        ks = [k for k in w["designs"] if (mask >> (n + n * k)) & ((1 << n) - 1)]
+        if not ks:
+            return
+        for k in ks:
+            self.unwatch(k)
+        w["on_reach"](t_s, ks)
 
     def tick(self, t_s: float, runner) -> list[Detection]:
         """Measure every member at ``t_s`` (inside the runner's last physics step); the detections."""
@@ -131,6 +189,12 @@ class LaserGroupHook:
         rot, rays = self._rot, self._rays
         mask = laser_tick_geometry(t_s, t0, t1, prev_q, cur_q, self._table, self._cull, self._planes,
                                    self._spheres, self._boxes, self._movers, rot, rays)
+        if self.watch is not None and mask > 0:
+            self._reached(t_s, mask)    # may remount the members (a forked flight): measure them as they are now
+            mask = laser_tick_geometry(t_s, t0, t1, prev_q, cur_q, self._table, self._cull, self._planes,
+                                       self._spheres, self._boxes, self._movers, rot, rays)
+        if mask > 0:
+            mask &= (1 << len(self.hooks)) - 1   # the members' rays (watched rows come after them)
         sink = self.miss_sink
         if mask <= 0:
             if mask < 0:
@@ -165,8 +229,9 @@ class LaserGroupHook:
         def skipped(k: int) -> None:
             for h in self.hooks:
                 h.n_measurements += k
-        return {"lasers": self._table, "cull": self._cull, "planes": self._planes, "spheres": self._spheres,
-                "boxes": self._boxes, "movers": self._movers, "skipped": skipped}
+        self._quiet = {"lasers": self._table, "cull": self._cull, "planes": self._planes, "spheres": self._spheres,
+                       "boxes": self._boxes, "movers": self._movers, "skipped": skipped}
+        return self._quiet
 
     def __call__(self, t_s: float, runner) -> None:
         for d in self.tick(t_s, runner):

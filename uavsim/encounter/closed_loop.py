@@ -332,14 +332,26 @@ def run_encounter(s: Scenario, seeds: np.random.SeedSequence | None = None, *, r
                   profile: bool = False) -> EncounterResult:
     """Fly one encounter and score it (see the module docstring)."""
     world, runner, loop, timer = build(s, seeds, record=record, profile=profile)
-    terminated = None
     t0, c0 = time.perf_counter(), time.process_time()
+    terminated = fly(runner, s.duration_s)
+    return finish(world, runner, loop, timer, terminated, time.perf_counter() - t0, time.process_time() - c0,
+                  profile=profile)
+
+
+def fly(runner: Runner, duration_s: float) -> str | None:
+    """Run a built encounter to ``duration_s``: None, or the message of the SimulationError (ground contact,
+    divergence) that ended it early (the encounter is scored up to that time)."""
     try:
-        runner.run(s.duration_s)
-    except SimulationError as exc:  # ground contact, divergence: scored up to that time
-        terminated = str(exc)
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
+        runner.run(duration_s)
+    except SimulationError as exc:
+        return str(exc)
+    return None
+
+
+def finish(world: World, runner: Runner, loop: ClosedLoop, timer: StageTimer, terminated: str | None, wall: float,
+           cpu: float, *, profile: bool = False) -> EncounterResult:
+    """The scored result of a flown encounter (``loop.s`` is its scenario)."""
+    s = loop.s
     if profile:
         others = sum(v for k, v in timer.seconds.items())
         timer.add("physics (mj_step + runner loop)", max(wall - others, 0.0), runner.n)
@@ -373,7 +385,11 @@ def run_config(config: dict[str, Any], seeds: np.random.SeedSequence) -> dict[st
         flight_scenario(s)
     except ScenarioError as exc:
         return {"status": "refused", "message": str(exc)}
-    r = run_encounter(s, seeds, record=False)
+    return sweep_result(run_encounter(s, seeds, record=False))
+
+
+def sweep_result(r: EncounterResult) -> dict[str, Any]:
+    """A flown encounter as the sweep run function returns it (``run_config``)."""
     return {"status": "ok", "metrics": r.metrics.as_dict(), "terminated": r.terminated, "sim_time_s": r.sim_time_s,
             "n_detections": r.n_detections, "n_tracks": r.n_tracks, "n_out_of_sequence": r.n_out_of_sequence}
 

@@ -249,8 +249,17 @@ def seed_sequence_for(data: dict[str, Any]) -> np.random.SeedSequence:
     draws the same numbers alone, in a sweep, serially or on any worker. A sensor's
     ``imperfect`` table with ``enabled = false`` is left out of the hash: the off switch is the
     perfect sensor, seeds included (the run without the table, bit for bit).
+
+    With a non-empty ``seed_stream`` the spawn key is that of the stream's name instead (common random
+    numbers): the runs of one encounter that differ in their sensors' angles then draw the same radar
+    noise, the same turbulence and the same fitter subsamples, so their differences are the designs'
+    (``uavsim.encounter.shared_prefix`` also relies on it to fly their common start once).
     """
-    digest = config_hash(_without_disabled_imperfect(data))
+    stream = data.get("seed_stream") or ""
+    if stream:
+        digest = hashlib.sha256(("seed_stream:" + str(stream)).encode()).hexdigest()[:16]
+    else:
+        digest = config_hash(_without_disabled_imperfect(data))
     words = tuple(int(digest[i:i + 8], 16) for i in range(0, 16, 8))
     return np.random.SeedSequence(entropy=int(data.get("seed", 0)), spawn_key=words)
 

@@ -400,6 +400,10 @@ class Scenario(_Model):
     wind: WindConfig | None = F(None, doc="moving air: Dryden turbulence, 1-cosine gusts, wind shear "
                                           "(uavsim.encounter.wind_schema); all off = no table")
     description: Str = F("")
+    seed_stream: Str = F("", added="0.3",
+                         doc="common random numbers: runs with the same seed and the same non-empty seed_stream "
+                             "draw the same numbers in each component, whatever else differs (the sensor "
+                             "designs of one encounter); empty: the stream is the run's full config")
 
     @field_validator("wind")
     @classmethod
