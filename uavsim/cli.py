@@ -204,7 +204,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     comes up, and recorded as that run's result."""
     from uavsim.encounter.generators import RandomEncounterParams, random_encounters
     from uavsim.encounter.metrics import aggregate
-    from uavsim.sweep import RunSpec, grid_runs, ordered_results, read_results, run_sweep
+    from uavsim.sweep import RunSpec, grid_runs, ordered_results, read_results, run_sweep, shared_grouping
 
     if args.random and len(args.scenarios) > 1:
         raise ValueError(f"--random {args.random} builds random encounters on one scenario; "
@@ -222,10 +222,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     grid = dict(parse_set_option(s) for s in (args.set or []))
     # each run keyed by its full resolved config (defaults filled in, numbers as floats)
     runs = [RunSpec(scenario_to_dict(scenario_from_dict(r.config, check_airframe=True)), r.label)
-            for r in grid_runs(bases, grid, repeat=args.repeat)]
+            for r in grid_runs(bases, grid, repeat=args.repeat, common_random_numbers=args.common_random_numbers)]
     t0 = time.perf_counter()
     summary = run_sweep(runs, "uavsim.encounter.closed_loop:run_config", args.out, backend=args.backend,
-                        workers=args.workers, address=args.address, progress=not args.no_progress)
+                        workers=args.workers, address=args.address, progress=not args.no_progress,
+                        grouping=shared_grouping() if args.common_random_numbers else None)
     wall = time.perf_counter() - t0
     records = ordered_results(runs, args.out)
     metrics = [r["result"]["metrics"] for r in records if "metrics" in r.get("result", {})]
@@ -272,6 +273,10 @@ def configure_sweep(p: argparse.ArgumentParser) -> Callable[[argparse.Namespace]
     p.add_argument("--workers", type=_positive_int, default=None, help="processes (default: all cores)")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--common-random-numbers", action="store_true",
+                   help="every grid point of one scenario draws the same random numbers (seed_stream), so points "
+                        "differ by their values, not their noise; points differing only in lasers' angles then fly "
+                        "their common start once (uavsim.encounter.shared_prefix)")
     return cmd_sweep
 
 

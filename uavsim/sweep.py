@@ -70,12 +70,16 @@ def run_seed_sequence(config: dict[str, Any]) -> np.random.SeedSequence:
 
 
 def grid_runs(bases: Sequence[dict[str, Any]], grid: dict[str, Sequence[Any]] | None = None,
-              repeat: int = 1) -> list[RunSpec]:
+              repeat: int = 1, common_random_numbers: bool = False) -> list[RunSpec]:
     """The product of every base config with every combination of ``grid`` values.
 
     ``grid`` maps dotted field paths (``aircraft.airspeed_mps``,
     ``sensors[1].azimuth_deg``) to value lists. ``repeat`` > 1 adds runs with
     ``seed`` = base seed + 0 .. repeat - 1. Duplicate configs are kept once.
+    ``common_random_numbers``: every grid point of one base draws the same random numbers (its
+    ``seed_stream`` is the base's name and index), so two points differ by their values, not by their
+    noise; and points differing only in their lasers' angles can share their common start
+    (``shared_grouping``).
     """
     grid = dict(grid or {})
     if repeat < 1:
@@ -86,6 +90,8 @@ def grid_runs(bases: Sequence[dict[str, Any]], grid: dict[str, Sequence[Any]] | 
     for bi, base in enumerate(bases):
         for combo in itertools.product(*(grid[p] for p in paths)):
             cfg = base
+            if common_random_numbers:
+                cfg = {**base, "seed_stream": f"{base.get('name', '')}#{bi}"}
             label: dict[str, Any] = {"scenario": base.get("name", f"#{bi}")}
             for p, v in zip(paths, combo):
                 cfg = set_path(cfg, p, v)
@@ -298,6 +304,14 @@ def _tasks(todo: Sequence[RunSpec], run_fn: str | RunFn, grouping: Grouping | No
 
 def _one(run_fn: str | RunFn, config: dict[str, Any]) -> list[tuple[str, dict[str, Any], float, dict[str, Any]]]:
     return [execute_run(run_fn, config)]
+
+
+def shared_grouping() -> Grouping:
+    """The Grouping of ``uavsim.encounter.shared_prefix`` for sweeps of ``closed_loop.run_config``: runs that
+    differ only in their lasers' angles, with one ``seed_stream``, fly their common start once."""
+    from uavsim.encounter.shared_prefix import group_key
+
+    return Grouping(group_key, "uavsim.encounter.shared_prefix:run_group_plain")
 
 
 def _warm_worker(warm_up: str | None) -> None:
@@ -531,5 +545,5 @@ __all__ = [
     "RunSpec", "grid_runs", "parse_set_option", "read_results", "run_sweep", "execute_run",
     "run_seed_sequence", "ordered_results", "results_fingerprint", "SweepSummary", "progress_bar",
     "ScenarioError", "canonical_json", "BackendUnavailable", "ResultsFileError", "ResultsFileLocked",
-    "WorkerPool", "ResultStore", "Grouping", "execute_group",
+    "WorkerPool", "ResultStore", "Grouping", "execute_group", "shared_grouping",
 ]

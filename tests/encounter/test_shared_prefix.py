@@ -13,6 +13,7 @@ from experiments import sensor_orientation as so
 from uavsim.encounter.closed_loop import run_config
 from uavsim.encounter.scenario import config_hash, seed_sequence_for
 from uavsim.encounter.shared_prefix import group_key, run_group, shareable
+from uavsim.provenance import jsonable
 from uavsim.sweep import Grouping, ResultStore, RunSpec, run_sweep
 
 _MEASURED = ("cpu_s", "shared_until_s")
@@ -35,7 +36,8 @@ def _designs(sc, kind, angles):
 
 
 def _plain(r):
-    return json.dumps({k: v for k, v in r.items() if k not in _MEASURED}, sort_keys=True)
+    """A result as a sweep stores it (non-finite numbers as strings), without the measurements."""
+    return json.dumps(jsonable({k: v for k, v in r.items() if k not in _MEASURED}), sort_keys=True)
 
 
 @pytest.mark.parametrize("kind", [so.SensorSet.TWO_LASERS_ONE_RADAR, so.SensorSet.TWO_LASERS])
@@ -139,3 +141,32 @@ def test_sweep_grouping_on_worker_processes_records_what_serial_records(tmp_path
     with ResultStore(tmp_path / "pool.jsonl") as p, ResultStore(tmp_path / "serial.jsonl") as s:
         assert sorted(p.records) == sorted(s.records)
         assert all(_plain(p.records[k]["result"]) == _plain(s.records[k]["result"]) for k in s.records)
+
+
+def test_cli_sweep_with_common_random_numbers_records_each_point_as_flown_alone(tmp_path, capsys):
+    from uavsim.cli import main
+
+    out = tmp_path / "crn.jsonl"
+    assert main(["sweep", "standard", "--set", "sensors[1].azimuth_deg=10,40,69.2", "--set", "duration_s=12",
+                 "--common-random-numbers", "--backend", "serial", "--no-progress", "--out", str(out)]) == 0
+    assert "3 run now" in capsys.readouterr().out
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    assert len(recs) == 3
+    with ResultStore(out) as store:
+        configs = []
+        for r in recs:
+            (cfg,) = [c for c in _standard_points(tmp_path) if config_hash(c) == r["key"]]
+            configs.append(cfg)
+            assert set(store.records[r["key"]]["result"]) == set(run_config(cfg, seed_sequence_for(cfg)))
+            assert _plain(store.records[r["key"]]["result"]) == _plain(run_config(cfg, seed_sequence_for(cfg)))
+    assert len({c["seed_stream"] for c in configs}) == 1
+
+
+def _standard_points(tmp_path):
+    from uavsim.encounter.scenario import load_scenario, scenario_from_dict, scenario_to_dict
+    from uavsim.paths import scenarios_dir
+    from uavsim.sweep import grid_runs
+
+    base = scenario_to_dict(load_scenario(scenarios_dir() / "standard.toml"))
+    return [scenario_to_dict(scenario_from_dict(r.config)) for r in grid_runs(
+        [base], {"sensors[1].azimuth_deg": [10, 40, 69.2], "duration_s": [12]}, common_random_numbers=True)]

@@ -41,7 +41,7 @@ from sensors.devices.laser_group import LaserGroupHook
 from sensors.devices.mount import Mount
 from uavsim.encounter.scenario import ScenarioError, canonical_json, scenario_from_dict, seed_sequence_for
 
-__all__ = ["group_key", "shareable", "run_group"]
+__all__ = ["group_key", "shareable", "run_group", "run_group_plain"]
 
 _ANGLES = ("azimuth_deg", "elevation_deg")
 _CAN_FORK = sys.platform.startswith("linux") and hasattr(os, "fork")
@@ -215,6 +215,13 @@ def run_group(configs: list[dict[str, Any]], seeds: list[np.random.SeedSequence]
         r["shared_until_s"] = float(min(shared[j], res["sim_time_s"]))
         out.append(r)
     return out
+
+
+def run_group_plain(configs: list[dict[str, Any]],
+                    seeds: list[np.random.SeedSequence] | None = None) -> list[dict[str, Any]]:
+    """``run_group`` without its measurements (``cpu_s``, ``shared_until_s``): exactly the records of
+    ``closed_loop.run_config`` (``uavsim sweep --common-random-numbers``)."""
+    return [{k: v for k, v in r.items() if k not in ("cpu_s", "shared_until_s")} for r in run_group(configs, seeds)]
 
 
 def _alone(configs: list[dict[str, Any]], seeds: list[np.random.SeedSequence]) -> list[dict[str, Any]]:
