@@ -66,7 +66,7 @@ from typing import Any
 import numpy as np
 
 from experiments import thesis_tables as tt
-from experiments.intervals import wilson
+from experiments.intervals import mcnemar_exact, wilson
 from experiments.optimize import (
     DEConfig,
     Evaluator,
@@ -307,6 +307,10 @@ class EncounterBank:
             out.append(aggregate([r["result"]["metrics"] for r in recs]))
         return out
 
+    def collisions(self, sensors: list[dict[str, Any]]) -> list[bool]:
+        """Per scenario, in order: whether ``sensors`` collided there (scored already by ``score``)."""
+        return [bool(r["result"]["metrics"]["collision"]) for r in self.store.ordered(self._runs(sensors))]
+
     @property
     def mean_cpu_s(self) -> float:
         """Mean CPU seconds per distinct encounter flown (or read back)."""
@@ -366,8 +370,21 @@ def study_symmetric(kind: SensorSet, bank: EncounterBank, cfg: StudyConfig, seed
                    (f"radar + two lasers at {beta} deg (3-D optimum)", pair(kind, beta), None)]
     aggs = bank.score([c[1] for c in configs])
     rows = [_row(label, agg, th) for (label, _, th), agg in zip(configs, aggs)]
+    opt = configs[-1]
+    paired = [paired_failures(bank, opt, c) for c in configs[:-1] if c[1] != opt[1]]
     return {"kind": kind.value, "table": number, "optimum_deg": beta, "fitness": res.fun,
-            "optimisation": res.as_dict(), "rows": rows}
+            "optimisation": res.as_dict(), "rows": rows, "paired": paired}
+
+
+def paired_failures(bank: EncounterBank, a: tuple, b: tuple) -> dict[str, Any]:
+    """Configurations a and b (label, sensors, ...) on the same encounters: where only a collided, only b,
+    both, and the exact McNemar p-value. With common random numbers the pairs share their noise too, so
+    the discordant encounters are the designs' difference."""
+    ca, cb = bank.collisions(a[1]), bank.collisions(b[1])
+    only_a = sum(x and not y for x, y in zip(ca, cb))
+    only_b = sum(y and not x for x, y in zip(ca, cb))
+    return {"a": a[0], "b": b[0], "only_a": only_a, "only_b": only_b,
+            "both": sum(x and y for x, y in zip(ca, cb)), "p_value": mcnemar_exact(only_a, only_b)}
 
 
 def thesis_configurations(kind: SensorSet) -> list[tuple[str, list[dict[str, Any]], tt.SensorSetRow]]:
@@ -568,6 +585,11 @@ def _write_tables_and_report(out: Path, cfg: StudyConfig, studies: list[dict[str
         rep.paragraph(f"3-D optimum beta = {st['optimum_deg']:g} deg (fitness {st['fitness']:g}); "
                       f"thesis optimum {th['optimum_deg']:g} deg (fitness {th['best_fitness']:g}).")
         rep.table(st["rows"], columns, headers, caption=f"Thesis Table {st['table']} beside the 3-D result")
+        if st.get("paired"):
+            rep.table(st["paired"], ["a", "b", "only_a", "only_b", "both", "p_value"],
+                      ["A", "B", "collided with A only", "with B only", "with both", "exact McNemar p"],
+                      caption="Paired on the same encounters" + (
+                          " and the same noise (common random numbers)" if cfg.common_random_numbers else ""))
         name = f"convergence_{st['kind']}.png"
         plot_convergence(out / name, {"GA": st["optimisation"]["history"]}, title=f"{st['kind']}: eq. 8.1 fitness")
         rep.image(name, f"convergence {st['kind']}")

@@ -67,6 +67,13 @@ def test_sensor_orientation_tiny(tmp_path):
         assert r["fitness_3d"] >= 0 and 0.0 <= r["failure_pct_3d"] <= 100.0
     hist = study["optimisation"]["history"]
     assert len(hist) == QUICK.generations + 1
+    # paired on the same encounters: the discordant counts add up to each configuration's collisions
+    rows_by = {r["configuration"]: r for r in study["rows"]}
+    assert study["paired"] and study["paired"][0]["a"] == study["rows"][-1]["configuration"]
+    for p in study["paired"]:
+        for side, only in (("a", "only_a"), ("b", "only_b")):
+            assert p[only] + p["both"] == round(rows_by[p[side]]["failure_pct_3d"] * QUICK.n_scenarios / 100)
+        assert 0.0 < p["p_value"] <= 1.0
     free = res["figures"]["free"]
     assert free["de"]["n_evaluations"] <= free["ga"]["n_evaluations"]
     report = (tmp_path / "report.md").read_text()

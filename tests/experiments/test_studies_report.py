@@ -68,6 +68,17 @@ def test_wilson_interval_matches_the_closed_form_and_its_limits():
         wilson(3, 2)
 
 
+def test_exact_mcnemar_matches_the_binomial_closed_form():
+    from experiments.intervals import mcnemar_exact
+
+    assert mcnemar_exact(0, 5) == pytest.approx(2 / 32)          # 2 P[X <= 0], X ~ B(5, 1/2)
+    assert mcnemar_exact(1, 9) == pytest.approx(2 * 11 / 1024)   # 2 (1 + 10) / 2^10
+    assert mcnemar_exact(7, 2) == mcnemar_exact(2, 7) == pytest.approx(2 * (1 + 9 + 36) / 512)
+    assert mcnemar_exact(3, 3) == 1.0 and mcnemar_exact(0, 0) == 1.0 and mcnemar_exact(1, 0) == 1.0
+    with pytest.raises(ValueError, match="only_b"):
+        mcnemar_exact(1, -1)
+
+
 def test_a_study_exits_1_on_a_failed_check_and_never_on_a_finding(tmp_path, capsys):
     from experiments.report import finish
     from experiments.results import Check, Finding, verdicts, write_results
