@@ -34,6 +34,7 @@ import numpy as np
 
 from experiments.report import finish, study_parser
 from experiments.results import Check, write_results
+from sensors.shapes.reconstruction import fit_circle
 from uavsim.flight.airframe import GRAVITY_MPS2, load_airframe
 from uavsim.flight.command import Command
 from uavsim.flight.flight_scenario import FlightScenario
@@ -48,15 +49,6 @@ TURN_BANKS_DEG = (20.0, 30.0, 45.0)
 COURSE_SPEEDS = (8.0, 15.0)
 COURSE_LIMITS_DEG = (30.0, 45.0)
 ROLL_RATE_LIMIT_DPS = 30.0
-
-
-def fit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    """Least-squares circle (Kasa): centre (a, b) and radius R of points (x, y)."""
-    A = np.column_stack([x, y, np.ones_like(x)])
-    rhs = x * x + y * y
-    sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
-    a, b = sol[0] / 2.0, sol[1] / 2.0
-    return float(a), float(b), float(math.sqrt(sol[2] + a * a + b * b))
 
 
 def _fly(scenario: FlightScenario, out_dir: Path, case: str) -> dict[str, np.ndarray]:
@@ -125,7 +117,7 @@ def run(out_dir: str | Path, quick: bool = False) -> dict:
             v_mean = float(np.mean(w["airspeed_mps"]))
             course = np.unwrap(np.radians(w["course_deg"]))
             rate = float(np.polyfit(w["t_s"], course, 1)[0])
-            _, _, radius = fit_circle(w["x_m"], w["y_m"])
+            _, radius = fit_circle(np.column_stack([w["x_m"], w["y_m"]]))
             r_ref = v_mean ** 2 / (GRAVITY_MPS2 * math.tan(phi))
             w_ref = GRAVITY_MPS2 * math.tan(phi) / v_mean
             r_err = radius / r_ref - 1.0

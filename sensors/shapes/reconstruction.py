@@ -67,6 +67,23 @@ class BoxEstimate:
                               center_m=tuple(self.center_m), yaw_rad=self.yaw_rad)
 
 
+def fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """Least-squares circle of points (N, 2) [m], the algebraic (Kasa) fit x^2 + y^2 = 2 cx x + 2 cy y + k:
+    (centre (2,), radius) or None (fewer than 3 points, collinear, or no real circle)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if len(xy) < 3:
+        return None
+    A = np.column_stack([2.0 * xy, np.ones(len(xy))])
+    sol, _, rank, _ = np.linalg.lstsq(A, np.sum(xy * xy, axis=1), rcond=None)
+    if rank < 3:   # collinear (or coincident) points: no circle, not lstsq's minimum-norm answer
+        return None
+    c = sol[:2]
+    r2 = sol[2] + float(c @ c)
+    if not (np.all(np.isfinite(c)) and r2 > 0):
+        return None
+    return c, math.sqrt(r2)
+
+
 def min_area_rectangle(xy: np.ndarray) -> tuple[np.ndarray, float, float, float]:
     """Minimum-area enclosing rectangle of 2-D points -> (centre (2,), yaw, half_length, half_width).
 

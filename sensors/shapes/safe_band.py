@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 
+from sensors.shapes.reconstruction import fit_circle
 from sensors.shapes.safe_steps import _DENSE, _Constraints, _own_hits_held, _shape
 from uavsim.world.superellipsoid import superellipsoid_volume
 
@@ -38,20 +39,6 @@ __all__: list[str] = []  # the safe fit's internals (``safe_fit`` imports them b
 EXTENT_SLACK = 0.1  # a ball keeps the shape's end away from the growth but for this share of its height
 BAND_MAX_HEIGHT = 1.5  # a band: its hits' height at most this times the radius of their section
 BAND_RADIUS_QUANTILE = 0.95  # the band's section radius: this quantile of the hits' horizontal distances
-
-
-def _circle(xy: np.ndarray) -> tuple[np.ndarray, float] | None:
-    """Least-squares circle of points (N, 2) (algebraic fit: x^2 + y^2 = 2 cx x + 2 cy y + k) -> (centre,
-    radius) or None (fewer than 3 points, collinear)."""
-    if len(xy) < 3:
-        return None
-    A = np.column_stack([2.0 * xy, np.ones(len(xy))])
-    sol, *_ = np.linalg.lstsq(A, np.sum(xy * xy, axis=1), rcond=None)
-    c = sol[:2]
-    r2 = sol[2] + float(c @ c)
-    if not (np.all(np.isfinite(c)) and r2 > 0):
-        return None
-    return c, math.sqrt(r2)
 
 
 def _ball_through(points: np.ndarray, c0: np.ndarray, radius_m: float, iters: int = 8) -> np.ndarray | None:
@@ -75,7 +62,7 @@ def _ball_through(points: np.ndarray, c0: np.ndarray, radius_m: float, iters: in
 def _band_ball(cons, hits, up: bool, steps: int, cap: float, lo_e: float, margin_m: float):
     """The largest ball through the band that free space accepts (module docstring) -> (centre, sizes,
     exponents) or None (no band, no circle, or every rung entered)."""
-    circ = _circle(hits[:, :2])
+    circ = fit_circle(hits[:, :2])
     if circ is None:
         return None
     c_xy = circ[0]

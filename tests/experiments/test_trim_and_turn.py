@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from experiments.trim_and_turn import fit_circle, run
+from experiments.trim_and_turn import run
 
 
 @pytest.fixture(scope="module")
@@ -31,14 +31,6 @@ def test_outputs_written(results):
     for f in ("table.csv", "table.md", "ground_tracks.png", "bank.png", "altitude.png",
               "turn_15_45/trajectory.csv", "course_8_30/trajectory.csv", "trim_12/trajectory.csv"):
         assert (out / f).stat().st_size > 100, f
-
-
-def test_circle_fit():
-    import numpy as np
-
-    t = np.linspace(0, 5, 200)
-    a, b, r = fit_circle(3 + 7 * np.cos(t), -2 + 7 * np.sin(t))
-    assert (a, b, r) == pytest.approx((3, -2, 7))
 
 
 @pytest.mark.slow

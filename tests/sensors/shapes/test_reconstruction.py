@@ -5,7 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from sensors.shapes.reconstruction import LidarReconstructor, min_area_rectangle, reconstruct_box, symmetric_completion
+from sensors.shapes.reconstruction import (
+    LidarReconstructor,
+    fit_circle,
+    min_area_rectangle,
+    reconstruct_box,
+    symmetric_completion,
+)
 from sensors.tracking.dimension_filter import dimension_gain
 
 
@@ -73,3 +79,16 @@ def test_reconstruction_rejects_an_empty_cloud():
         reconstruct_box(np.zeros((0, 3)), np.zeros(3))
     with pytest.raises(ValueError, match="one_face_ratio"):
         LidarReconstructor(one_face_ratio=1.5)
+
+
+def test_circle_fit_recovers_an_arc_and_refuses_what_is_no_circle():
+    t = np.linspace(0, 5, 200)
+    c, r = fit_circle(np.column_stack([3 + 7 * np.cos(t), -2 + 7 * np.sin(t)]))
+    assert c == pytest.approx([3, -2]) and r == pytest.approx(7)
+    # a noisy quarter arc (a turn's window): within the noise over the arc's sagitta
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, math.pi / 2, 400)
+    c, r = fit_circle(np.column_stack([50 * np.cos(t), 50 * np.sin(t)]) + rng.normal(0, 0.05, (400, 2)))
+    assert r == pytest.approx(50, abs=0.05) and c == pytest.approx([0, 0], abs=0.1)
+    assert fit_circle(np.array([[0.0, 0.0], [1.0, 1.0]])) is None                 # two points
+    assert fit_circle(np.column_stack([np.arange(5.0), 2 * np.arange(5.0)])) is None   # collinear
