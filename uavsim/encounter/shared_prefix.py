@@ -111,7 +111,7 @@ def run_group(configs: list[dict[str, Any]], seeds: list[np.random.SeedSequence]
     """``closed_loop.run_config`` of every config, the common start flown once (see the module docstring).
 
     Each result also carries ``cpu_s``: the group's CPU seconds (this process and its forks) shared evenly, and
-    ``shared_until_s``: the simulated time until which it was the first design's flight (the whole flight when
+    ``shared_until_s``: the simulated time until which its flight was the common start (the whole flight when
     its lasers never reached anything). Configs that cannot share (``shareable``) are each flown alone."""
     from uavsim.encounter.closed_loop import build, finish, fly, sweep_result
     from uavsim.encounter.components import flight_scenario
