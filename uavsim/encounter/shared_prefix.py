@@ -13,7 +13,7 @@ buffers included, copied as they are); the child points its lasers as design k
 on as the common start. When the design mounted on the parent is the one reaching, the child goes on as it
 and the parent takes the mounts of a design not yet reaching, so the common start lasts until the last
 design reaches. Designs whose rays never reach anything fly the flight flown. Each result is what
-``closed_loop.run_config`` gives for that design alone (tests/encounter/test_shared_prefix.py, bit for
+``closed_loop.run_config`` gives for that design alone (tests/experiments/test_shared_start.py, bit for
 bit). A fork costs about 17 ms of CPU (the page tables of a ~350 MB process). Measured on four chapter-8
 encounters: 7 designs each cost 0.80x, 19 designs 0.44x the CPU of flying each alone.
 
@@ -28,6 +28,7 @@ with the same records.
 from __future__ import annotations
 
 import copy
+import gc
 import hashlib
 import os
 import pickle
@@ -150,6 +151,9 @@ def run_group(configs: list[dict[str, Any]], seeds: list[np.random.SeedSequence]
         """Fork the flight: True in the child (design j from here on), False in the parent once the child's
         result is in."""
         r, w = os.pipe()
+        # every object now out of the collector's reach: a full collection in the child would otherwise touch
+        # (and so copy) every page of the heap, ~0.15 s of CPU per fork (measured by the issue18-radarshare helper)
+        gc.freeze()
         pid = os.fork()
         if pid == 0:
             os.close(r)
@@ -201,6 +205,9 @@ def run_group(configs: list[dict[str, Any]], seeds: list[np.random.SeedSequence]
         if me["pipe"] is not None:
             _send(me["pipe"], ("error", f"design {me['design']}: {type(exc).__name__}: {exc}"))
         raise
+    finally:
+        if me["pipe"] is None:
+            gc.unfreeze()   # the process that called run_group: its objects collectable again
     if me["pipe"] is not None:
         _send(me["pipe"], ("ok", res))
     results[me["mounted"]] = res

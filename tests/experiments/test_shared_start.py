@@ -1,4 +1,4 @@
-"""The designs of one encounter flown with their common start once (uavsim.encounter.shared_prefix): the
+"""The designs of one chapter-8 encounter flown with their common start once (uavsim.encounter.shared_prefix): the
 records must be those of flying each design alone, bit for bit."""
 
 from __future__ import annotations
