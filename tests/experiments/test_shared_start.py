@@ -170,3 +170,15 @@ def _standard_points(tmp_path):
     base = scenario_to_dict(load_scenario(scenarios_dir() / "standard.toml"))
     return [scenario_to_dict(scenario_from_dict(r.config)) for r in grid_runs(
         [base], {"sensors[1].azimuth_deg": [10, 40, 69.2], "duration_s": [12]}, common_random_numbers=True)]
+
+
+def test_without_fork_every_design_flies_alone_with_the_same_records(encounters, monkeypatch):
+    import uavsim.encounter.shared_prefix as sp
+
+    configs = _designs(encounters[0], so.SensorSet.TWO_LASERS_ONE_RADAR, [0.0, 45.0, 90.0])
+    shared = run_group(configs)
+    monkeypatch.setattr(sp, "_CAN_FORK", False)   # another platform (macOS, Windows): no os.fork
+    assert group_key(configs[0]) is None and "Linux" in shareable(configs)
+    alone = run_group(configs)
+    assert [_plain(r) for r in alone] == [_plain(r) for r in shared]
+    assert [r["shared_until_s"] for r in alone] == [0.0, 0.0, 0.0]
