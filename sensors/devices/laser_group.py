@@ -174,14 +174,16 @@ class LaserGroupHook:
             h.remount(m)
             self._table[n] = self._row(h, h.offset_m, h.R_body_sensor)
 
-    def _reached(self, t_s: float, mask: int) -> None:
+    def _reached(self, t_s: float, mask: int) -> bool:
+        """Call ``on_reach`` for the watched designs whose rays may reach at this tick; whether there were any."""
         w, n = self.watch, len(self.hooks)
         ks = [k for k in w["designs"] if (mask >> (n + n * k)) & ((1 << n) - 1)]
         if not ks:
-            return
+            return False
         for k in ks:
             self.unwatch(k)
         w["on_reach"](t_s, ks)
+        return True
 
     def tick(self, t_s: float, runner) -> list[Detection]:
         """Measure every member at ``t_s`` (inside the runner's last physics step); the detections."""
@@ -189,8 +191,8 @@ class LaserGroupHook:
         rot, rays = self._rot, self._rays
         mask = laser_tick_geometry(t_s, t0, t1, prev_q, cur_q, self._table, self._cull, self._planes,
                                    self._spheres, self._boxes, self._movers, rot, rays)
-        if self.watch is not None and mask > 0:
-            self._reached(t_s, mask)    # may remount the members (a forked flight): measure them as they are now
+        if self.watch is not None and mask > 0 and self._reached(t_s, mask):
+            # on_reach may have remounted the members (a forked flight): measure them as they are now
             mask = laser_tick_geometry(t_s, t0, t1, prev_q, cur_q, self._table, self._cull, self._planes,
                                        self._spheres, self._boxes, self._movers, rot, rays)
         if mask > 0:
