@@ -19,9 +19,10 @@ free space, ``uavsim.encounter.ray_fitting``); it draws nothing, so the
 detections are the same with or without it. Rays the cull drops are given
 too: they reach no geom within max_range_m, so they are exact misses, and
 a near miss is free space just beside an obstacle (for a ball, its bounding
-sphere is the ball). A group with a sink must therefore see every tick:
-``uavsim.encounter.closed_loop`` gives the compiled loop no ``quiet_test``
-for it.
+sphere is the ball). The compiled loop runs such ticks itself with a sink
+too: it writes each one's rays as a row (``quiet_test``'s ``miss_rows``),
+which ``give_miss_rows`` hands to the sink as ``tick`` would, in the same
+order. The sink may also be given one sensor id per row (a sequence).
 """
 
 from __future__ import annotations
@@ -227,13 +228,28 @@ class LaserGroupHook:
     def quiet_test(self) -> dict:
         """What the compiled physics loop needs to run a tick that sees nothing without calling ``tick``
         (``uavsim.flight.compiled_loop``): the laser table, the cull geometry, and ``skipped(k)``, which
-        counts k such ticks as ``tick`` would (each member's ``n_measurements``)."""
+        counts k such ticks as ``tick`` would (each member's ``n_measurements``). With a miss sink (set
+        before this call) also ``members`` and ``miss_rows``: ``give_miss_rows``."""
         def skipped(k: int) -> None:
             for h in self.hooks:
                 h.n_measurements += k
         self._quiet = {"lasers": self._table, "cull": self._cull, "planes": self._planes, "spheres": self._spheres,
                        "boxes": self._boxes, "movers": self._movers, "skipped": skipped}
+        if self.miss_sink is not None:
+            self._quiet["members"], self._quiet["miss_rows"] = len(self.hooks), self.give_miss_rows
         return self._quiet
+
+    def give_miss_rows(self, rows: np.ndarray) -> None:
+        """Hand the sink the misses of ticks that saw nothing, run by the compiled loop: ``rows`` (k, 1 + 6 m),
+        a tick each, in time order: its time [s], then each member's ray origin (3) [m] and direction (3),
+        as ``laser_tick_geometry`` gives them. One call, with one sensor id per ray, in ``tick``'s order
+        (tick by tick, member by member)."""
+        k, m = len(rows), len(self.hooks)
+        if k == 0:
+            return
+        rays = rows[:, 1:].reshape(k * m, 6)
+        ids = [h.sensor.sensor_id for h in self.hooks] * k
+        self.miss_sink(ids, np.repeat(rows[:, 0], m), rays[:, :3].copy(), rays[:, 3:].copy())
 
     def __call__(self, t_s: float, runner) -> None:
         for d in self.tick(t_s, runner):

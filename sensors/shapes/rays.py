@@ -96,7 +96,8 @@ def border_silhouette(rays: RaySet, range_sigma_m: float, neighbours: int = 8, n
     is a hit. The silhouette crosses the gap between that miss and its
     nearest hit at an unknown place, uniform across it: the virtual ray is
     the gap's bisector, with sigma = gap angle x hit range / sqrt(12) (at
-    least the range sigma). Each gap has its own width, so the azimuth and
+    least the range sigma; where the miss left from another point than the
+    hit, the gap is at least the miss ray's distance from the hit point). Each gap has its own width, so the azimuth and
     elevation steps of a pattern enter as cast. Returns
     (silhouette (origins, dirs, sigma), near misses (origins, dirs,
     lengths)): near = within ``near_spacings`` x the largest border gap of a
@@ -171,7 +172,13 @@ def _scan_border(rays: RaySet, idx: np.ndarray, range_sigma_m: float, neighbours
     # the grid direction of each gap (miss - hit in the chart): 0/1 +-first axis, 2/3 +-second axis
     ax = (np.abs(gv[:, 1]) > np.abs(gv[:, 0])).astype(int)
     side = 2 * ax + (gv[np.arange(len(gv)), ax] > 0)
-    sigma_q = gap * rays.ranges[bh] / math.sqrt(12.0)
+    # the gap across at the hit's range: the angle x range, or, where the miss left from elsewhere (a scan
+    # whose rays leave from several points: one direction can give a hit from one and a miss from another),
+    # the miss ray's distance from the hit point if larger (for one origin it is range x sin(gap) <= that)
+    across = rays.origins[bh] + rays.directions[bh] * rays.ranges[bh, None] - rays.origins[bm]
+    along = np.sum(across * rays.directions[bm], axis=1)
+    apart = np.sqrt(np.maximum(np.sum(across * across, axis=1) - along * along, 0.0))
+    sigma_q = np.maximum(gap * rays.ranges[bh], apart) / math.sqrt(12.0)
     return (rays.origins[bm], dv, np.maximum(sigma_q, range_sigma_m),
             rays.origins[mi[near]], rays.directions[mi[near]], np.full(int(np.sum(near)), rays.max_range_m),
             side, sigma_q)

@@ -288,7 +288,8 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
         # a round section has no yaw of its own: put its x axis along the view, and a = b share one std
         yaw = math.atan2(view[1], view[0])
         std_log[:2] = np.max(std_log[:2])
-    observed = std_log < saf.observed_rel_std
+    # an estimate at its lower size bound is not observed: the bound stopped it (no covariance at an active bound)
+    observed = (std_log < saf.observed_rel_std) & (sizes > cfg.size_bounds_m[0] * (1.0 + 1e-6))
     # an axis across the view is observed only where free space closes it (module docstring, step 2)
     closed = _closed_sides(sil5, rays, center, yaw)
     for j in range(3):

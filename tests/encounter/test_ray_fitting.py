@@ -268,10 +268,11 @@ def test_a_moving_track_keeps_the_aircraft_prior_and_bad_priors_are_named():
 
 def test_a_ball_cut_off_centre_by_one_scan_plane_is_held_by_the_planners_sphere():
     """A level scan plane 1.3 m off a 1.8 m ball's centre gives the same rays whether the ball lies above or
-    below it: no shape from these rays can know which, and the safe shape holds only one of them (coverage
-    0.07 and 0.96 here). Its vertical is bounded only by the prior and runs across the rays, so the planner's
-    sphere holds the shape and its mirror image across the hits: both balls (before, the shape's bounding
-    sphere: 34 % of the ball above)."""
+    below it: no shape from these rays can know which, and the safe shape need not hold both (coverage 0.80
+    of each here; 0.07 and 0.96 before a sweep's silhouette gaps counted its moving origin).
+    Its vertical is bounded only by the prior and runs across the rays, so the planner's sphere holds the
+    shape and its mirror image across the hits: both balls (before, the shape's bounding sphere: 34 % of
+    the ball above)."""
     lidar = Lidar(preset("lw20c_lidar_thesis", noise=False))
     fits, balls = [], []
     for dz in (1.3, -1.3):
@@ -287,14 +288,13 @@ def test_a_ball_cut_off_centre_by_one_scan_plane_is_held_by_the_planners_sphere(
     assert a.mirrored == (2,) and a.safe.axes[2].source == "prior"
     for ball in balls:
         assert np.all(np.linalg.norm(ball - a.center_m, axis=1) <= a.bounding_radius_m)
-    held = sorted(float(np.mean(a.shape.contains(ball))) for ball in balls)
-    assert held[0] < 0.5 < 0.95 <= held[1]     # the shape holds one of the two: the data cannot tell which
 
 
 def test_with_the_rays_fitter_every_laser_tick_reaches_the_miss_sink():
-    """With ``fitter = "rays"`` the laser group has a miss sink and so no quiet test: the compiled loop runs
-    no laser tick by itself, and each tick of each laser is a hit or a miss the fitter keeps. With
-    ``"points"`` the quiet test stays (the points flight as before)."""
+    """With ``fitter = "rays"`` the laser group has a miss sink, and its quiet test gives the compiled loop's
+    empty ticks to it (``miss_rows``): each tick of each laser is a hit or a miss the fitter keeps, and most
+    of them never reach Python. With ``"points"`` the quiet test has no sink's rows (the points flight as
+    before)."""
     from uavsim.encounter.closed_loop import build
 
     base = scenario_to_dict(load_scenario(SCEN / "standard.toml"))
@@ -306,7 +306,7 @@ def test_with_the_rays_fitter_every_laser_tick_reaches_the_miss_sink():
         world, runner, loop, _ = build(scenario_from_dict(d), record=False)
         group = next(h for h in loop.hooks if type(h).__name__ == "LaserGroupHook")
         cb = next(h.callback for h in runner._hooks if h.name == group.name)
-        ticks[fitter] = (hasattr(cb, "quiet_test"), group)
+        ticks[fitter] = ("miss_rows" in cb.quiet_test, group)
         if fitter == "rays":
             assert group.miss_sink is not None
             sink, got = group.miss_sink, []
@@ -320,7 +320,11 @@ def test_with_the_rays_fitter_every_laser_tick_reaches_the_miss_sink():
             n_cast = sum(h.n_measurements for h in group.hooks)
             assert n_cast >= len(group.hooks) * int(2.0 * group.hooks[0].sensor.config.rate_hz) - 2
             assert sum(got) == n_cast   # nothing within the lasers' reach in the first 2 s: every tick a miss
-    assert ticks["points"][0] and not ticks["rays"][0]
+            buf = getattr(runner, "_loop_buffers", None)
+            if buf is not None:   # (the compiled loop: on unless UAVSIM_LOOP=python)
+                from uavsim.flight.loop_kernel import Slot
+                assert buf.st[Slot.L_SKIPPED] > 0.5 * n_cast / len(group.hooks)
+    assert ticks["rays"][0] and not ticks["points"][0]
 
 
 # ---------------------------------------------------------------- a velocity the rays can credit

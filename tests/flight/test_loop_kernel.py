@@ -293,3 +293,45 @@ def test_without_a_gate_or_with_contacts_off_the_kernel_is_the_reference():
     assert contacts and contacts[0][1] == "bird"
     _, contacts, *_ = _both(contacts_off)
     assert contacts == []
+
+
+def _rays_run(s, mode: str, monkeypatch):
+    """Fly ``s`` by one loop; what the ray fitter was given and made, and the trajectory."""
+    from uavsim.encounter.closed_loop import build
+
+    monkeypatch.setenv("UAVSIM_LOOP", mode)
+    world, runner, loop, _ = build(s)
+    runner.run()
+    loop.rays._rows_of_misses()
+    misses, hits = loop.rays.misses.pack(-np.inf).copy(), loop.rays.hits.pack(-np.inf).copy()
+    fits = [(t, tid, f.bounding_radius_m, tuple(f.center_m)) for t, tid, f in loop.fit_log]
+    return runner.log.array.copy(), misses, hits, fits, getattr(runner, "_loop_buffers", None)
+
+
+@pytest.mark.parametrize("lidar", [False, True])
+def test_laser_misses_for_the_ray_fitter_run_in_the_kernel_bit_for_bit(lidar, monkeypatch):
+    """With ``fitter = "rays"`` the laser group's ticks that see nothing still run in the kernel, which gives
+    their misses to the fitter's sink: the same rays, in the same order, as the reference loop's ticks give
+    (also with a lidar writing misses to the same sink at its own ticks), so the fits and the flight are the
+    same bit for bit; and most laser ticks never reach Python."""
+    from uavsim.encounter.scenario import load_scenario, scenario_from_dict, scenario_to_dict
+    from uavsim.flight.loop_kernel import Slot
+    from uavsim.paths import scenario_path
+
+    d = scenario_to_dict(load_scenario(scenario_path("standard")))
+    d["shape_fitting"]["fitter"] = "rays"
+    d["duration_s"] = 30.0 if not lidar else 8.0
+    if lidar:   # towards the tower from 40 m before it, so the lidar and the lasers hit and fits are made
+        d["aircraft"]["start_position_m"] = [0.0, 470.0, 100.0]
+        d["waypoints"] = [[0.0, 470.0, 100.0], [0.0, 1200.0, 100.0]]
+        # a lidar firing at 40 Hz: the kernel runs the laser ticks of the steps between its ticks only
+        d["sensors"].append({"name": "lidar_nose", "preset": "lw20c_lidar", "mount": "lidar_nose", "rate_hz": 40.0})
+    s = scenario_from_dict(d)
+    (la, ma, ha, fa, _), (lb, mb, hb, fb, buf) = (_rays_run(s, m, monkeypatch) for m in ("python", "compiled"))
+    np.testing.assert_array_equal(la, lb)
+    np.testing.assert_array_equal(ma, mb)
+    np.testing.assert_array_equal(ha, hb)
+    assert fa == fb and len(fa) >= 1 and len(ma) > 500
+    assert set(np.unique(ma[:, 1]).tolist()) == ({0.0, 1.0, 2.0} if lidar else {0.0, 1.0})   # lidar's misses too
+    n_ticks = int(d["duration_s"] * 388) + 1
+    assert buf.st[Slot.L_SKIPPED] > (0.2 if lidar else 0.8) * n_ticks

@@ -122,6 +122,13 @@ class _Fit:
     shape: Any
 
 
+def _writes_misses(hook) -> bool:
+    """Whether a sensor hook gives misses to a sink (a laser group's or a lidar's ``miss_sink``)."""
+    sensors = [getattr(hook, "sensor", None)] + [h.sensor for h in getattr(hook, "hooks", ())]
+    return getattr(hook, "miss_sink", None) is not None or \
+        any(getattr(x, "miss_sink", None) is not None for x in sensors)
+
+
 class ClosedLoop:
     """The hooks that close the loop on a Runner (see the module docstring)."""
 
@@ -154,9 +161,10 @@ class ClosedLoop:
         self.rays: Any = None   # uavsim.encounter.ray_fitting.RayFitting with fitter = "rays"
         if s.shape_fitting.enabled and s.shape_fitting.fitter == "rays":
             # imported here: its compiled kernels (fast-path family "rays") are then registered only when used;
-            # made before the hooks are added: a laser group with a miss sink must see every tick
+            # made before the hooks are added: a laser group's quiet test then gives the compiled loop its misses
             from uavsim.encounter.ray_fitting import RayFitting
             self.rays = RayFitting(s.shape_fitting, self.sensors, self.hooks, self.fit_seed)
+        self._miss_quiet: list[dict] = []   # the quiet tests that give the compiled loop's misses to a sink
         for hook in self.hooks:
             runner.add_hook(hook.name, hook.rate_hz, self._sensor_tick(hook))
         if self.fusion is not None:
@@ -164,6 +172,11 @@ class ClosedLoop:
         if s.shape_fitting.enabled:
             runner.add_hook("fitting", s.shape_fitting.rate_hz, timer.wrap("fitting", self._fit_tick))
         runner.add_hook("planning", s.planner.rate_hz, timer.wrap("planning", self._plan_tick))
+        if self.rays is not None:   # the hooks that neither read nor write the misses: a laser group's rows of
+            # them, given by the compiled loop, need not keep their order with these hooks' ticks
+            free = frozenset(h.name for h in self.hooks if not _writes_misses(h)) | {"planning", "fusion"}
+            for q in self._miss_quiet:
+                q["order_free"] = free
         self._fit_cfg = None
         if s.shape_fitting.enabled:
             self._fit_cfg = FitConfig(max_points=s.shape_fitting.max_points, max_nfev=s.shape_fitting.max_nfev)
@@ -192,10 +205,12 @@ class ClosedLoop:
             else:
                 track(dets)
 
-        if hasattr(hook, "quiet_test") and getattr(hook, "miss_sink", None) is None:
-            # the compiled loop runs the ticks that see nothing (no detections; with a miss sink their
-            # misses are data, so every tick comes here)
+        if hasattr(hook, "quiet_test"):
+            # the compiled loop runs the ticks that see nothing (no detections; a miss sink is given their
+            # misses, LaserGroupHook.give_miss_rows)
             tick.quiet_test = hook.quiet_test()
+            if isinstance(tick.quiet_test, dict) and "miss_rows" in tick.quiet_test:
+                self._miss_quiet.append(tick.quiet_test)
         return tick
 
     def _drop_nonpositive(self, dets: list[Detection]) -> list[Detection]:

@@ -15,8 +15,8 @@ unbounded). This module keeps the rays and fits them per track:
   the world frame. The laser rays the group's exact cull drops (they enter no
   geom's bounding sphere within reach) are misses too, and given: a near miss
   is free space just beside the obstacle (a ball's bounding sphere is the
-  ball). With a sink the laser group therefore sees every tick (the compiled
-  loop runs no quiet laser tick for it). Radar returns are not
+  ball). The compiled loop gives them as the laser group's own tick would
+  (``LaserGroupHook.give_miss_rows``), in the same order. Radar returns are not
   rays with a known beam (their angle error, degrees, would make the ray up to
   the return a wrong free-space constraint): they are not fitted here, and a
   track only a radar sees keeps the closed loop's point fit. Rangefinders with a cone
@@ -211,6 +211,7 @@ class RayFitting:
         self.safety_stationary = SafetyConfig(max_semi_axis_m=sf.max_semi_axis_stationary_m)
         self.seed = int(seed)
         self.hits, self.misses = _Buffer(), _Buffer()
+        self._raw_misses: list[tuple] = []   # (sensor id or ids, t (n,), origins (n, 3), directions (n, 3)) as given
         self.fits: dict[int, RayFit] = {}
         self._fit_n: dict[int, tuple[float, int]] = {}
         self.n_bad_fits = 0
@@ -232,15 +233,38 @@ class RayFitting:
         rate, per = sw
         return np.floor_divide(np.rint(t * rate), float(per))
 
-    def _miss(self, sensor_id: str, t_s: np.ndarray, origins: np.ndarray, directions: np.ndarray) -> None:
-        k = self._index.get(sensor_id)
-        if k is None:
+    def _miss(self, sensor_id: str | Sequence[str], t_s: np.ndarray, origins: np.ndarray,
+              directions: np.ndarray) -> None:
+        """The devices' miss sink: rays cast at ``t_s`` (n,) that found nothing, by one sensor or by one
+        sensor per ray (a sequence of ids: ``LaserGroupHook.give_miss_rows``). Kept as given, in order, and
+        made into rows when a fit needs them (``_rows_of_misses``): the sink is called at hundreds of Hz."""
+        self._raw_misses.append((sensor_id, t_s, origins, directions))
+
+    def _rows_of_misses(self) -> None:
+        """The misses given since the last fit as rows of ``self.misses``, in the order given."""
+        raw, self._raw_misses = self._raw_misses, []
+        if not raw:
             return
-        n = len(t_s)
-        rows = np.empty((n, NCOL))
-        rows[:, 0], rows[:, 1], rows[:, 2:5], rows[:, 5:8] = t_s, k, origins, directions
+        index = self._index
+        ks: list[int] = []
+        for sid, t, _, _ in raw:
+            if isinstance(sid, str):
+                ks.extend([index.get(sid, -1)] * len(t))
+            else:
+                ks.extend(index.get(s, -1) for s in sid)
+        k = np.array(ks, dtype=int)
+        t = np.concatenate([r[1] for r in raw])
+        o = np.concatenate([r[2] for r in raw])
+        d = np.concatenate([r[3] for r in raw])
+        keep = k >= 0
+        if not np.all(keep):
+            k, t, o, d = k[keep], t[keep], o[keep], d[keep]
+        rows = np.empty((len(t), NCOL))
+        rows[:, 0], rows[:, 1], rows[:, 2:5], rows[:, 5:8] = t, k, o, d
         rows[:, 8:11] = np.inf
-        rows[:, 11] = self.scan_key(k, t_s)
+        for j in np.unique(k).tolist():
+            at = k == j
+            rows[at, 11] = self.scan_key(j, t[at])
         self.misses.add(rows)
 
     def take(self, d: Detection) -> None:
@@ -268,6 +292,7 @@ class RayFitting:
             del self.fits[tid]
             self._fit_n.pop(tid, None)
         cut = t_s - WINDOW_S
+        self._rows_of_misses()
         H, M = self.hits.pack(cut), self.misses.pack(cut)
         made: dict[int, RayFit] = {}
         if not tracks or not len(H):

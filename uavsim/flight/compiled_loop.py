@@ -97,6 +97,11 @@ class _Buffers:
         f[FSlot.WIND_E], f[FSlot.WIND_N], f[FSlot.WIND_U] = r._wind
         self.packed_command = None
         self.quiet_hook = None   # the hook whose empty ticks the kernel runs (``quiet_test``), set by ``fly``
+        self.miss_rows = None   # its miss sink's rows callback (``quiet_test["miss_rows"]``), if it has one
+        self.miss_block = np.zeros((0, 1))
+
+
+_MISS_ROWS = 4096   # quiet laser ticks the kernel keeps for a miss sink between two returns to Python
 
 
 def _quiet_hook(runner, b: _Buffers):
@@ -125,6 +130,13 @@ def _quiet_hook(runner, b: _Buffers):
             st[Slot.N_LBOXES] = len(arrs["boxes"])
             st[Slot.L_CULL] = 1 if q["cull"] else 0
             b.f[FSlot.L_PHASE], b.f[FSlot.L_RATE] = h.phase_s, h.rate_hz
+            b.miss_rows = q.get("miss_rows")   # a miss sink's: the quiet ticks' rays, a row per tick
+            st[Slot.L_MISS_CAP] = st[Slot.L_MISS_N] = 0
+            if b.miss_rows is not None:
+                members = int(q["members"])
+                b.miss_block = np.zeros((_MISS_ROWS, 1 + 6 * members))
+                st[Slot.L_MISS_BUF], st[Slot.L_MISS_CAP] = b.miss_block.ctypes.data, _MISS_ROWS
+                st[Slot.L_MISS_MEM] = members
         st[Slot.L_ON] = 1
         return h
     st[Slot.L_ON] = 0
@@ -228,6 +240,9 @@ def fly(runner, n_end: int) -> None:
                 others = [h for h in hooks if h is not qh]
                 others_r = [h for h in others if rq is None or h is not rq[0]]
                 sv[Slot.HAS_HOOKS] = has_hooks = 1 if hooks else 0
+                free = qh.callback.quiet_test.get("order_free", ()) if qh is not None and b.miss_rows is not None \
+                    else ()
+                ordered = [h for h in others if h.name not in free]   # (the miss rows' order with them matters)
             rh = rq[0] if rq is not None and _radar_ready(rq, b) else None
             if qh is None and rh is None:
                 fv[FSlot.NEXT_HOOK_T] = r._next_hook_t
@@ -239,6 +254,8 @@ def fly(runner, n_end: int) -> None:
                 fv[FSlot.NEXT_HOOK_T] = nxt
                 if qh is not None:
                     sv[Slot.L_K], fv[FSlot.L_T] = qh.k, qh.t_next
+                    if b.miss_rows is not None:   # (the hooks a miss sink's rows keep their order with)
+                        fv[FSlot.NEXT_ORDERED_T] = min((h.t_next for h in ordered), default=math.inf)
                 if rh is not None:
                     sv[Slot.R_K], fv[FSlot.R_T] = rh.k, rh.t_next
                 skipped0, r_skipped0 = sv[S_L_SKIPPED], sv[S_R_SKIPPED]
@@ -261,6 +278,10 @@ def fly(runner, n_end: int) -> None:
                         qh.k, qh.t_next = sv[Slot.L_K], fv[FSlot.L_T]
                         qh.callback.quiet_test["skipped"](k)
                         moved = True
+                    m = sv[Slot.L_MISS_N]
+                    if m:   # before anything else Python does: the reference's order
+                        sv[Slot.L_MISS_N] = 0
+                        b.miss_rows(b.miss_block[:m].copy())
                 if rh is not None:
                     k = sv[S_R_SKIPPED] - r_skipped0
                     if k:

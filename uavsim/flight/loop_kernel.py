@@ -64,13 +64,17 @@ class Slot:
     # obstacles, the address of its obstacle table (n, 11) and of its float block (mount 8, par 3, rot 9, rays 6)
     R_ON, R_K, R_SKIPPED, N_ROBS, R_OBS, R_BUF = range(57, 63)
     L_BOXES, N_LBOXES = range(63, 65)   # the laser hook's static boxes (body_rays.segment_may_hit)
-    SIZE = 68
+    # the laser hook's miss rows (a miss sink, ``LaserGroupHook.quiet_test``): the address of a float64 block
+    # (capacity, 1 + 6 members), its capacity (0: no rows kept), the rows written, the members
+    L_MISS_BUF, L_MISS_CAP, L_MISS_N, L_MISS_MEM = range(65, 69)
+    SIZE = 72
 
 
 class FSlot:
     """Indices into the float64 vector at ``st[Slot.FLOATS]``."""
     DT, NEXT_HOOK_T, NEXT_SCHED_T, ZMIN, GATE_R, WIND_E, WIND_N, WIND_U, L_T, L_PHASE, L_RATE = range(11)
     R_T, R_PHASE, R_RATE = range(11, 14)
+    NEXT_ORDERED_T = 14   # the next tick of the other hooks a laser miss sink's rows must keep their order with
     SIZE = 16
 
 
@@ -149,10 +153,15 @@ _S_R_OBS = Slot.R_OBS
 _S_R_BUF = Slot.R_BUF
 _S_L_BOXES = Slot.L_BOXES
 _S_N_LBOXES = Slot.N_LBOXES
+_S_L_MISS_BUF = Slot.L_MISS_BUF
+_S_L_MISS_CAP = Slot.L_MISS_CAP
+_S_L_MISS_N = Slot.L_MISS_N
+_S_L_MISS_MEM = Slot.L_MISS_MEM
 _F_R_T = FSlot.R_T
 _F_R_PHASE = FSlot.R_PHASE
 _F_R_RATE = FSlot.R_RATE
 _F_SIZE = FSlot.SIZE
+_F_NEXT_ORDERED_T = FSlot.NEXT_ORDERED_T
 
 _I8P = ir.IntType(8).as_pointer()
 
@@ -258,7 +267,15 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
     first tick that would see something. Such a tick only counts a measurement in the reference (no
     detection, no ray, no random draw, nothing another hook reads or writes), so where it falls among the
     other hooks' ticks of the step does not matter; every other due tick goes to Python, in the
-    reference's order."""
+    reference's order.
+
+    A laser group with a miss sink (``st[L_MISS_CAP]`` > 0) gives each such tick's rays to its sink: the
+    tick time and the members' rays (origin, direction: ``laser_tick_geometry``'s, as the reference's
+    tick computes them) are written as one row of the miss block, which Python hands to the sink in order
+    when the kernel returns. Its ticks are run here only in steps where no hook whose ticks must keep
+    their order with the sink's rows is due (``f[NEXT_ORDERED_T]``: a reader of the misses, another
+    writer; the rows then come before anything such a hook does next, as in the reference) and while the
+    block has room; otherwise they go to Python."""
     nxt_py = f[_F_NEXT_HOOK_T]   # the next tick of the other hooks
     lon, ron = st[_S_L_ON] != 0, st[_S_R_ON] != 0
     nxt = nxt_py
@@ -271,8 +288,11 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
     t_lim = n * dt + 1e-9 * dt   # Runner._fire_hooks' bound
     need = nxt_py <= t_lim
     t0, t1 = (n - 1) * dt, n * dt
-    if lon and f[_F_L_T] <= t_lim:
+    cap = st[_S_L_MISS_CAP]
+    if lon and f[_F_L_T] <= t_lim and not (cap > 0 and f[_F_NEXT_ORDERED_T] <= t_lim):
         nl = st[_S_N_LASERS]
+        nm = st[_S_L_MISS_MEM]
+        width = 1 + 6 * nm
         table = numba.carray(_f64p(st[_S_L_TABLE]), (nl, 8))
         planes = numba.carray(_f64p(st[_S_L_PLANES]), (st[_S_N_LPLANES], 6))
         spheres = numba.carray(_f64p(st[_S_L_SPHERES]), (st[_S_N_LSPHERES], 4))
@@ -284,6 +304,17 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
                                    boxes, movers, rot, rays) != 0:
                 need = True   # a ray to cast (or a tick outside the step): the hook's own tick in Python
                 break
+            if cap > 0:   # the tick's misses, a row of the sink's block
+                m = st[_S_L_MISS_N]
+                if m >= cap:
+                    need = True   # the block is full: this tick in Python
+                    break
+                row = numba.carray(_f64p(st[_S_L_MISS_BUF] + 8 * width * m), (width,))
+                row[0] = f[_F_L_T]
+                for i in range(nm):
+                    for j in range(6):
+                        row[1 + 6 * i + j] = rays[i, j]
+                st[_S_L_MISS_N] = m + 1
             k = st[_S_L_K] + 1
             st[_S_L_K] = k
             f[_F_L_T] = f[_F_L_PHASE] + k / f[_F_L_RATE]
