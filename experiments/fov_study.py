@@ -87,6 +87,7 @@ def sensor_for(fov_deg: float, timing: str) -> dict[str, Any]:
 def angled_config(speed_mps: float, fov_deg: float, timing: str, seed: int = 0) -> dict[str, Any]:
     base = copy.deepcopy(scenario_to_dict(load_scenario(SCENARIOS_DIR / "head_on.toml", check_airframe=False)))
     base["seed"] = int(seed)
+    base["shape_fitting"]["fitter"] = "points"   # the thesis's point fits: this study reproduces its method
     base["aircraft"]["airspeed_mps"] = float(speed_mps)
     base["zones"] = {"collision_margin_m": COLLISION_MARGIN_M, "safety_margin_m": SAFETY_MARGIN_M,
                      "action_margin_m": 20.0}

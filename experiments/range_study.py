@@ -82,6 +82,7 @@ def head_on_config(speed_mps: float, range_m: float, seed: int = 0) -> dict[str,
     """The 7.4 head-on with a radar of ``range_m`` as plain scenario data."""
     base = copy.deepcopy(scenario_to_dict(load_scenario(SCENARIOS_DIR / "head_on.toml", check_airframe=False)))
     base["seed"] = int(seed)
+    base["shape_fitting"]["fitter"] = "points"   # the thesis's point fits: this study reproduces its method
     base["aircraft"]["airspeed_mps"] = float(speed_mps)
     base["zones"] = {"collision_margin_m": COLLISION_MARGIN_M, "safety_margin_m": SAFETY_MARGIN_M,
                      "action_margin_m": 20.0}

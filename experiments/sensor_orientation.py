@@ -221,6 +221,7 @@ def template(cfg: StudyConfig) -> dict[str, Any]:
     base = scenario_to_dict(load_scenario(SCENARIOS_DIR / "head_on.toml", check_airframe=False))
     base = copy.deepcopy(base)
     base["obstacles"] = []
+    base["shape_fitting"]["fitter"] = "points"   # the thesis's point fits: this study reproduces its method
     base["sensors"] = one_radar()
     base["duration_s"] = float(cfg.duration_s)
     base["aircraft"]["airspeed_mps"] = float(cfg.airspeed_mps)

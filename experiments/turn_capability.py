@@ -198,6 +198,7 @@ def head_on_config(speed_mps: float, bank_deg: float, seed: int = 0) -> dict[str
     base = scenario_to_dict(load_scenario(SCENARIOS_DIR / "head_on.toml", check_airframe=False))
     base = copy.deepcopy(base)
     base["seed"] = int(seed)
+    base["shape_fitting"]["fitter"] = "points"   # the thesis's point fits: this study reproduces its method
     base["aircraft"]["airspeed_mps"] = float(speed_mps)
     base["aircraft"]["bank_max_deg"] = round(float(bank_deg), 4)
     base["aircraft"]["roll_rate_limit_dps"] = ROLL_RATE_LIMIT_DPS

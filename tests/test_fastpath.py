@@ -145,7 +145,9 @@ def test_everything_off_flies_the_references_and_says_so(tmp_path):
                         "--out", str(tmp_path / f"{label}{fit}"), env=e)
             assert r.returncode == 0, r.stderr
             runs[label, fit] = json.loads((tmp_path / f"{label}{fit}" / "metrics.json").read_text())
-    assert set(runs["off", "true"]["provenance"]["fast_paths"].values()) == {"off: turned off by UAVSIM_NO_FASTPATH"}
+    # every path the flight used is off ("not used": registered, e.g. the rays fitter's, never needed here)
+    used = [v for v in runs["off", "true"]["provenance"]["fast_paths"].values() if v != "not used"]
+    assert set(used) == {"off: turned off by UAVSIM_NO_FASTPATH"} and len(used) >= 8
     assert "on" in runs["on", "true"]["provenance"]["fast_paths"].values()
     assert runs["off", "true"]["verdict"] == runs["on", "true"]["verdict"] == "AVOIDED"
     # Without the fitter (chaotically sensitive to rounding, README "Noticed") the flights agree exactly

@@ -22,7 +22,9 @@ a near miss is free space just beside an obstacle (for a ball, its bounding
 sphere is the ball). The compiled loop runs such ticks itself with a sink
 too: it writes each one's rays as a row (``quiet_test``'s ``miss_rows``),
 which ``give_miss_rows`` hands to the sink as ``tick`` would, in the same
-order. The sink may also be given one sensor id per row (a sequence).
+order: to ``miss_block_sink(member ids, rows)`` if set (the rows as the
+kernel wrote them, decoded by the sink when it needs them), else to
+``miss_sink`` with one sensor id per ray (a sequence).
 """
 
 from __future__ import annotations
@@ -110,6 +112,7 @@ class LaserGroupHook:
         self.world = world
         self.hooks = [SensorHook(s, world) for s in sensors]
         self.name = "+".join(h.sensor.sensor_id for h in self.hooks)
+        self._member_ids = tuple(h.sensor.sensor_id for h in self.hooks)
         self._table = np.array([self._row(h, h.offset_m, h.R_body_sensor) for h in self.hooks]).reshape(-1, 8)
         self._members = [(h, h.sensor, float(h.sensor.config.min_range_m), float(h.sensor.config.max_range_m))
                          for h in self.hooks]
@@ -122,6 +125,7 @@ class LaserGroupHook:
         self._rot, self._rays = np.empty(9), np.empty((len(self.hooks), 6))
         self._ray = world.raycaster.ray
         self.miss_sink = None  # sink(sensor_id, t (n,), origins (n, 3), directions (n, 3)) of the misses cast
+        self.miss_block_sink = None  # sink(member ids, rows (k, 1 + 6 m)) of the compiled loop's quiet ticks
         self.watch = None   # set by ``watch_mounts``
         self._quiet = None
 
@@ -242,10 +246,13 @@ class LaserGroupHook:
     def give_miss_rows(self, rows: np.ndarray) -> None:
         """Hand the sink the misses of ticks that saw nothing, run by the compiled loop: ``rows`` (k, 1 + 6 m),
         a tick each, in time order: its time [s], then each member's ray origin (3) [m] and direction (3),
-        as ``laser_tick_geometry`` gives them. One call, with one sensor id per ray, in ``tick``'s order
-        (tick by tick, member by member)."""
+        as ``laser_tick_geometry`` gives them. One call: the rows themselves to ``miss_block_sink``, else
+        ``miss_sink`` with one sensor id per ray, in ``tick``'s order (tick by tick, member by member)."""
         k, m = len(rows), len(self.hooks)
         if k == 0:
+            return
+        if self.miss_block_sink is not None:
+            self.miss_block_sink(self._member_ids, rows)
             return
         rays = rows[:, 1:].reshape(k * m, 6)
         ids = [h.sensor.sensor_id for h in self.hooks] * k

@@ -42,10 +42,11 @@ def test_example_scenario_with_an_imperfect_radar_loads_and_flies():
     assert isinstance(sen, ImperfectSensor)
     assert sen.config.latency_s == pytest.approx(1 / 90)       # the preset's default: one frame
     assert sen.model.false_alarms_per_scan == 0.05            # the file's override
-    runner.run(s.duration_s)
+    runner.run(14.0)
     truths = [d.truth_id for d in loop.detections]
     assert truths.count(FALSE_ALARM_ID) == sen.n_false_alarms > 0
     assert truths.count(0) > 100
+    runner.run(40.0)   # on to 40 s: dropouts come at 0.1 per s (none in 14 s for 25 % of seeds)
     assert sen.n_missed + sen.n_silent_scans > 0
 
 

@@ -18,6 +18,7 @@ from sensors.shapes.scoring import sample_interior
 from uavsim.encounter.ray_fitting import RayFitting
 from uavsim.encounter.scenario import (
     ScenarioError,
+    config_hash,
     load_scenario,
     scenario_from_dict,
     scenario_to_dict,
@@ -40,21 +41,20 @@ def test_bad_fitter_value_names_the_field_the_value_and_what_is_allowed():
         scenario_from_dict(d)
 
 
-def test_the_default_fitter_keeps_every_scenarios_seeds():
-    """``fitter = "points"`` and the default ``max_semi_axis_m`` are left out of the config hash (added keys
-    at their defaults), so shipped scenarios and earlier sweeps draw the same numbers; "rays" is another run."""
-    for name in ("head_on", "standard"):
-        s = load_scenario(SCEN / f"{name}.toml")
-        assert s.shape_fitting.fitter == "points"
-        d = scenario_to_dict(s)
-        explicit = copy.deepcopy(d)
-        explicit["shape_fitting"].update(fitter="points", max_semi_axis_m=5.0)
-        base = seed_sequence(s)
-        same = seed_sequence(scenario_from_dict(explicit))
-        assert (same.entropy, same.spawn_key) == (base.entropy, base.spawn_key)
+def test_the_point_fitter_keeps_its_seeds_and_the_rays_default_has_its_own():
+    """The default fitter is "rays" (issue 19); "points" did what the format did before the key existed, so
+    it, not the default, stays out of the config hash (``was``): a config with the point fitter keeps the
+    hash, seeds and sweep cache key it had when "points" was the default (the hashes below are those of
+    the shipped files then), and one with the new default gets its own."""
+    before = {"head_on": "1dab05f5f40eec83", "standard": "3df3cf4cfe6a0b3e"}
+    for name, old_hash in before.items():
+        d = scenario_to_dict(load_scenario(SCEN / f"{name}.toml"))
+        d["shape_fitting"].update(fitter="points", max_semi_axis_m=5.0)
+        assert config_hash(scenario_to_dict(scenario_from_dict(d))) == old_hash
         d["shape_fitting"]["fitter"] = "rays"
-        other = seed_sequence(scenario_from_dict(d))
-        assert other.spawn_key != base.spawn_key
+        assert config_hash(scenario_to_dict(scenario_from_dict(d))) != old_hash
+    assert load_scenario(SCEN / "head_on.toml").shape_fitting.fitter == "rays"      # the default
+    assert load_scenario(SCEN / "standard.toml").shape_fitting.fitter == "points"   # the benchmark's, pinned
 
 
 @dataclass
@@ -315,7 +315,13 @@ def test_with_the_rays_fitter_every_laser_tick_reaches_the_miss_sink():
                 got.append(len(t))
                 sink(sid, t, o, dd)
 
-            group.miss_sink = counting
+            block_sink = group.miss_block_sink
+
+            def counting_blocks(ids, rows, block_sink=block_sink, got=got):
+                got.append(len(rows) * len(ids))
+                block_sink(ids, rows)
+
+            group.miss_sink, group.miss_block_sink = counting, counting_blocks
             runner.run()
             n_cast = sum(h.n_measurements for h in group.hooks)
             assert n_cast >= len(group.hooks) * int(2.0 * group.hooks[0].sensor.config.rate_hz) - 2

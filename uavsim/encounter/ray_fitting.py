@@ -218,6 +218,7 @@ class RayFitting:
         for hook in hooks:   # the laser groups give their misses; a lidar's own hook calls Lidar.measure
             if hasattr(hook, "miss_sink"):
                 hook.miss_sink = self._miss
+                hook.miss_block_sink = self._miss_block
             for h in getattr(hook, "hooks", ()):
                 if isinstance(h.sensor, Lidar):
                     h.sensor.miss_sink = self._miss
@@ -240,11 +241,21 @@ class RayFitting:
         made into rows when a fit needs them (``_rows_of_misses``): the sink is called at hundreds of Hz."""
         self._raw_misses.append((sensor_id, t_s, origins, directions))
 
+    def _miss_block(self, member_ids: tuple[str, ...], rows: np.ndarray) -> None:
+        """A laser group's block of misses (``LaserGroupHook.give_miss_rows``): (k, 1 + 6 m) rows of a tick
+        each, its time and each member's origin and direction; the rays in tick, then member order."""
+        self._raw_misses.append((member_ids, rows, None, None))
+
     def _rows_of_misses(self) -> None:
         """The misses given since the last fit as rows of ``self.misses``, in the order given."""
         raw, self._raw_misses = self._raw_misses, []
         if not raw:
             return
+        for i, (sid, t, o, _) in enumerate(raw):
+            if o is None:   # a block of a laser group's ticks: the rays as one sink call would give them
+                k, m = len(t), len(sid)
+                rays = t[:, 1:].reshape(k * m, 6)
+                raw[i] = (list(sid) * k, np.repeat(t[:, 0], m), rays[:, :3], rays[:, 3:])
         index = self._index
         ks: list[int] = []
         for sid, t, _, _ in raw:

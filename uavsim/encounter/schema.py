@@ -274,9 +274,10 @@ class ShapeFittingConfig(_Model):
     ``min_new_fraction`` of the returns that fit used; each refit is warm
     started from the previous fit (carried along by the track velocity).
 
-    ``fitter``: what is fitted. ``"points"`` (the default): the range returns
-    of every range sensor as points (``sensors.shapes.fitting.fit_superellipsoid``).
-    ``"rays"``: the rays of the beam sensors (lasers, lidars) as cast, hits
+    ``fitter``: what is fitted. ``"points"`` (the thesis's, and the default
+    until 0.4): the range returns of every range sensor as points
+    (``sensors.shapes.fitting.fit_superellipsoid``). ``"rays"`` (the default):
+    the rays of the beam sensors (lasers, lidars) as cast, hits
     and misses, with the safe fitter (``sensors.shapes.safe_fit.fit_rays``:
     a shape that holds the obstacle, each hidden semi-axis grown up to the
     free space the rays crossed or ``max_semi_axis_m``, the prior size limit
@@ -302,7 +303,7 @@ class ShapeFittingConfig(_Model):
     prior_radius_m: Num = F(2.0, lo=0.0)
     max_fit_radius_m: Num = F(200.0, lo=0.0, lo_open=True)  # fits with a larger bounding radius are ignored
     max_range_m: Num = F(80.0, lo=0.0, lo_open=True)  # tracks farther from the aircraft are not fitted
-    fitter: Literal[FITTERS] = F("points", added="0.3")
+    fitter: Literal[FITTERS] = F("rays", added="0.3", was="points")   # the default was "points" until issue 19
     max_semi_axis_m: Num = F(5.0, lo=0.0, hi=500.0, lo_open=True, added="0.3")  # "rays" only: size prior
     max_semi_axis_stationary_m: Num = F(60.0, lo=0.0, hi=500.0, lo_open=True, added="0.3")  # of a stationary track
     stationary_speed_mps: Num = F(2.0, lo=0.0, hi=100.0, added="0.3")  # a track this slow is a structure

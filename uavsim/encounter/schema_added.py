@@ -5,7 +5,9 @@ A run's seeds come from the hash of its full resolved config
 ``added=<version>`` (``schema.F`` / ``schema.Table``) is left out of that hash
 while it holds its default, so adding a key to the format changes neither the
 seeds nor the results of any scenario that leaves it alone: shipped scenarios
-and earlier sweeps reproduce bit for bit.
+and earlier sweeps reproduce bit for bit. A key whose default changed later
+(``was=``: ``shape_fitting.fitter``, "points" -> "rays") is left out while it
+holds the value that does what the format did before it (``was``).
 """
 
 from __future__ import annotations
@@ -49,7 +51,8 @@ def strip_added_defaults(data: Any, model: type[BaseModel]) -> Any:
             out[key] = value
             continue
         extra = f.json_schema_extra if isinstance(f.json_schema_extra, dict) else {}
-        if "added" in extra and value == _plain(f.get_default(call_default_factory=True)):
+        if "added" in extra and value == (extra["was"] if "was" in extra else
+                                          _plain(f.get_default(call_default_factory=True))):
             continue
         sub = _submodel(f.annotation)
         if sub is not None and isinstance(value, dict):

@@ -17,14 +17,17 @@ class ScenarioError(ValueError):
 
 def F(default: Any = ..., *, lo: float | None = None, hi: float | None = None, lo_open: bool = False,
       hi_open: bool = False, min_items: int | None = None, max_items: int | None = None,
-      doc: str | None = None, added: str | None = None) -> Any:
+      doc: str | None = None, added: str | None = None, was: Any = None) -> Any:
     """A field with its bounds: ``lo`` / ``hi`` (exclusive with ``lo_open`` / ``hi_open``), list lengths.
 
     ``added``: the version that added the key; at its default it stays out of the config hash
-    (``uavsim.encounter.schema_added``), so scenarios that do not use it keep their seeds."""
+    (``uavsim.encounter.schema_added``), so scenarios that do not use it keep their seeds. ``was``: for an
+    added key whose default changed later, the value that does what the format did before the key
+    existed: that value, not the default, stays out of the hash (the old configs keep their seeds and
+    cache keys; the new default gets its own)."""
     kw: dict[str, Any] = {}
     if added is not None:
-        kw["json_schema_extra"] = {"added": added}
+        kw["json_schema_extra"] = {"added": added} if was is None else {"added": added, "was": was}
     if lo is not None:
         kw["gt" if lo_open else "ge"] = lo
     if hi is not None:
