@@ -25,8 +25,11 @@ call.
 An untimed 30 s warm-up flight first loads the compiled (numba) kernels
 (on a fresh machine it compiles them, once per install).
 
-The same encounter is flown with the fitter at 1 Hz and without it (what
-the shape fitting costs), then with 10, 50 and 200 obstacles: the five
+The same encounter is flown with the fitter at 1 Hz, without it (what the
+shape fitting costs) and with the rays fitter (``[shape_fitting] fitter =
+"rays"``, the default; the standard file pins the point fitter, the
+workload its figures were first measured with), then with 10, 50 and 200
+obstacles: the five
 standard ones plus obstacles drawn (fixed seed) in a 600 m x 1200 m x 100 m
 box about the route, spheres of 1-3 m radius, half static and half moving
 at up to 15 m/s, none within 40 m of the start.
@@ -175,9 +178,11 @@ def run(out_dir: str | Path | None = None, quick: bool = False, repeats: int = 3
     print(f"same encounter by the runner's Python loop (UAVSIM_LOOP=python, the reference; bit-identical results): "
           f"best {ref_loop['rtf_best']:.1f} x wall, {ref_loop['rtf_cpu']:.1f} x CPU; the compiled loop is "
           f"{std['rtf_cpu'] / ref_loop['rtf_cpu']:.2f} x faster (CPU)")
-    # what the shape fitting costs: the same encounter with the fitter at 1 Hz and without it
+    # what the shape fitting costs: the same encounter with the fitter at 1 Hz, without it, and with the safe
+    # rays fitter (the default fitter; the standard file pins the point fitter its figures were measured with)
     for label, path, value in (("fitting_1hz", "shape_fitting.rate_hz", 1.0),
-                               ("no_fitting", "shape_fitting.enabled", False)):
+                               ("no_fitting", "shape_fitting.enabled", False),
+                               ("rays_fitter", "shape_fitting.fitter", "rays")):
         v = scenario_from_dict(set_path(scenario_to_dict(base), path, value), check_airframe=False)
         v = scenario_from_dict(set_path(scenario_to_dict(v), "name", f"standard_{label}"), check_airframe=False)
         results[label] = measure(v, 1)

@@ -4,7 +4,7 @@
 
 Every encounter is flown twice on the same seeds (those of its ``"points"``
 scenario: the same noise draws), ``[shape_fitting] fitter = "points"`` (the
-shipped default: ``fit_superellipsoid`` of each track's returns) and
+thesis's, the default until issue 19: ``fit_superellipsoid`` of each track's returns) and
 ``"rays"`` (``uavsim.encounter.ray_fitting``: the beam sensors' rays as
 cast, hits and misses, with the safe fitter ``sensors.shapes.safe_fit``),
 same seeds, same everything else. Encounter sets:

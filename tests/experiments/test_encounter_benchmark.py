@@ -17,6 +17,7 @@ def test_benchmark_quick_writes_stage_costs(tmp_path):
                   "sensor laser_left+laser_right", "tracking", "fitting", "planning"):
         assert stage in std["stages"] and std["stages"][stage]["calls"] > 0
     assert "fitting" not in res["no_fitting"]["stages"]
+    assert res["rays_fitter"]["stages"]["fitting"]["calls"] > 0   # the default fitter's row beside the points one
     assert std["rtf_cpu"] > 0 and std["rtf_cpu_median"] > 0 and len(std["rtf_all"]) == std["repeats"]
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc["checks"][0]["name"].startswith("standard encounter real-time factor")
