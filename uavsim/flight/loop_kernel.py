@@ -289,7 +289,9 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
     need = nxt_py <= t_lim
     t0, t1 = (n - 1) * dt, n * dt
     cap = st[_S_L_MISS_CAP]
-    if lon and f[_F_L_T] <= t_lim and not (cap > 0 and f[_F_NEXT_ORDERED_T] <= t_lim):
+    if lon and f[_F_L_T] <= t_lim and cap > 0 and f[_F_NEXT_ORDERED_T] <= t_lim:
+        need = True   # a miss sink's ticks in Python, in their order with the hooks due in this step
+    elif lon and f[_F_L_T] <= t_lim:
         nl = st[_S_N_LASERS]
         nm = st[_S_L_MISS_MEM]
         width = 1 + 6 * nm
