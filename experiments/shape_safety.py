@@ -1,6 +1,6 @@
 """Safe superellipsoid fits on a broad obstacle distribution: ``fit_rays`` (hits and misses as cast).
 
-``python -m experiments.shape_safety --out DIR [--quick]``
+``python -m experiments.shape_safety --out DIR [--quick] [--seed N] [--independent-exponents]``
 
 The distribution (every figure of this study holds for it, and only for it):
 
@@ -68,18 +68,24 @@ DEPTH_BINS = (0.0, 0.6, 4.0 / 3.0, 2.0, 1e9)
 ASPECT_BINS = (1.0, 2.0, 4.0, 10.01)
 
 
-def random_obstacle(rng: np.random.Generator) -> Superellipsoid:
-    """One truth of the documented distribution (module docstring)."""
+def random_obstacle(rng: np.random.Generator, independent_exponents: bool = False) -> Superellipsoid:
+    """One truth of the documented distribution (module docstring); ``independent_exponents``: p, q and r
+    each uniform in ``EXP_RANGE`` (eq. 4.40's three; outside the fitter's p = q family)."""
     lo, hi = (math.log(v) for v in SIZE_RANGE_M)
     a, b, c = np.exp(rng.uniform(lo, hi, 3))
-    p, r = rng.uniform(*EXP_RANGE, 2)
+    if independent_exponents:
+        p, q, r = rng.uniform(*EXP_RANGE, 3)
+    else:
+        p, r = rng.uniform(*EXP_RANGE, 2)
+        q = p
     center = (float(rng.uniform(-500, 500)), float(rng.uniform(-500, 500)), float(rng.uniform(50, 150)))
-    return Superellipsoid(a, b, c, p, p, r, center_m=center, yaw_rad=float(rng.uniform(-math.pi, math.pi)))
+    return Superellipsoid(a, b, c, p, q, r, center_m=center, yaw_rad=float(rng.uniform(-math.pi, math.pi)))
 
 
-def run_trial(view: str, sigma_m: float, seed_seq: np.random.SeedSequence) -> dict[str, Any]:
+def run_trial(view: str, sigma_m: float, seed_seq: np.random.SeedSequence,
+              independent_exponents: bool = False) -> dict[str, Any]:
     rng = np.random.default_rng(seed_seq)
-    truth = random_obstacle(rng)
+    truth = random_obstacle(rng, independent_exponents)
     k = int(rng.integers(0, 4))
     face = truth.yaw_rad + k * math.pi / 2
     off = rng.uniform(-3.0, 3.0) if view == "frontal" else rng.choice([-1, 1]) * rng.uniform(15.0, 75.0)
@@ -199,15 +205,16 @@ def _plot(out: Path, rows: list[dict[str, Any]]) -> str:
     return "safety.png"
 
 
-def run(out_dir: str | Path, quick: bool = False, seed: int = 0) -> dict[str, Any]:
-    """Run the study, write results.json, trials.csv, summary.csv, safety.png and report.md."""
+def run(out_dir: str | Path, quick: bool = False, seed: int = 0, independent_exponents: bool = False) -> dict[str, Any]:
+    """Run the study, write results.json, trials.csv, summary.csv, safety.png and report.md
+    (``independent_exponents``: ``random_obstacle``'s)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     n_trials = 8 if quick else 100
     cells = [(v, s) for v in VIEWS for s in SIGMAS_M]
     rows: list[dict[str, Any]] = []
     for (view, sigma), child in zip(cells, np.random.SeedSequence(seed).spawn(len(cells))):
-        rows += [run_trial(view, sigma, ss) for ss in child.spawn(n_trials)]
+        rows += [run_trial(view, sigma, ss, independent_exponents) for ss in child.spawn(n_trials)]
     cell_rows = [summarise([r for r in rows if r["view"] == v and r["sigma_m"] == s], view=v, sigma_m=s)
                  for v, s in cells]
     by_view = {v: summarise([r for r in rows if r["view"] == v], view=v, sigma_m="both") for v in VIEWS}
@@ -248,6 +255,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0) -> dict[str, An
     inputs = {"seed": seed, "quick": quick, "range_m": RANGE_M, "max_range_m": MAX_RANGE_M, "n_hits": N_HITS,
               "sigmas_m": SIGMAS_M, "views": VIEWS, "size_range_m": SIZE_RANGE_M, "exponent_range": EXP_RANGE,
               "elevation_deg": ELEVATION_DEG, "score_samples": SCORE_SAMPLES,
+              "exponents": "p, q, r independent" if independent_exponents else "p = q",
               "safety": SafetyConfig(max_semi_axis_m=SIZE_RANGE_M[1]).__dict__}
     path = write_results(out, "shape_safety", inputs, figures, checks)
     rep = Report("Safe superellipsoid fits on a broad obstacle distribution")
@@ -272,9 +280,13 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0) -> dict[str, An
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = study_parser("python -m experiments.shape_safety", __doc__.split("\n")[0],
-                        quick="8 trials per cell instead of 100").parse_args(argv)
-    return finish(run(args.out, quick=args.quick, seed=args.seed), args.out)
+    ap = study_parser("python -m experiments.shape_safety", __doc__.split("\n")[0],
+                      quick="8 trials per cell instead of 100")
+    ap.add_argument("--independent-exponents", action="store_true",
+                    help="draw p, q and r each uniform in [1, 8] (eq. 4.40's three; the fitter's family is p = q)")
+    args = ap.parse_args(argv)
+    return finish(run(args.out, quick=args.quick, seed=args.seed, independent_exponents=args.independent_exponents),
+                  args.out)
 
 
 if __name__ == "__main__":

@@ -75,3 +75,19 @@ def test_the_distribution_is_the_documented_one():
     assert all(s.p == s.q for s in shapes)
     aspect = np.maximum(sizes[:, 0], sizes[:, 1]) / np.minimum(sizes[:, 0], sizes[:, 1])
     assert aspect.max() > 7.0
+
+
+def test_independent_exponents_draw_p_q_r_apart_and_leave_the_default_draws_alone():
+    """``--independent-exponents``: p, q, r each uniform in [1, 8] (eq. 4.40's three), not tied; the
+    default distribution's draws are the same numbers as before the option (p = q)."""
+    a = [random_obstacle(np.random.default_rng(3)) for _ in range(1)][0]
+    rng = np.random.default_rng(3)
+    lo, hi = np.log(0.5), np.log(5.0)
+    sizes = np.exp(rng.uniform(lo, hi, 3))
+    p, r = rng.uniform(1.0, 8.0, 2)
+    assert (a.a_m, a.b_m, a.c_m, a.p, a.q, a.r) == (*sizes, p, p, r)
+    rng = np.random.default_rng(0)
+    shapes = [random_obstacle(rng, independent_exponents=True) for _ in range(2000)]
+    pq = np.array([[s.p, s.q, s.r] for s in shapes])
+    assert pq.min() >= 1.0 and pq.max() <= 8.0
+    assert abs(np.corrcoef(pq[:, 0], pq[:, 1])[0, 1]) < 0.1 and np.mean(np.abs(pq[:, 0] - pq[:, 1])) > 1.5
