@@ -41,11 +41,20 @@ from sensors.devices.mount import mount_offset
 from sensors.devices.rangefinder import Rangefinder
 from sensors.frames import SensorPose
 
-__all__ = ["LaserGroupHook", "is_simple_laser", "cull_geometry"]
+__all__ = ["LaserGroupHook", "is_simple_laser", "cull_geometry", "miss_rows_as_rays"]
 
 _CULL_MAX_SPHERES = 1024  # above this many geoms the laser rays go straight to the ray cast
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
+
+
+def miss_rows_as_rays(member_ids, rows: np.ndarray) -> tuple[list, np.ndarray, np.ndarray, np.ndarray]:
+    """The compiled loop's miss rows of a laser group (k, 1 + 6 m: a tick's time, then each member's ray
+    origin (3) [m] and direction (3)) as the arguments one sink call would get: a sensor id per ray, times
+    (k m,), origins (k m, 3), directions (k m, 3), in ``LaserGroupHook.tick``'s order (tick, then member)."""
+    k, m = len(rows), len(member_ids)
+    rays = rows[:, 1:].reshape(k * m, 6)
+    return list(member_ids) * k, np.repeat(rows[:, 0], m), rays[:, :3].copy(), rays[:, 3:].copy()
 
 
 def is_simple_laser(sensor: Any) -> bool:
@@ -248,15 +257,12 @@ class LaserGroupHook:
         a tick each, in time order: its time [s], then each member's ray origin (3) [m] and direction (3),
         as ``laser_tick_geometry`` gives them. One call: the rows themselves to ``miss_block_sink``, else
         ``miss_sink`` with one sensor id per ray, in ``tick``'s order (tick by tick, member by member)."""
-        k, m = len(rows), len(self.hooks)
-        if k == 0:
+        if len(rows) == 0:
             return
         if self.miss_block_sink is not None:
             self.miss_block_sink(self._member_ids, rows)
-            return
-        rays = rows[:, 1:].reshape(k * m, 6)
-        ids = [h.sensor.sensor_id for h in self.hooks] * k
-        self.miss_sink(ids, np.repeat(rows[:, 0], m), rays[:, :3].copy(), rays[:, 3:].copy())
+        else:
+            self.miss_sink(*miss_rows_as_rays(self._member_ids, rows))
 
     def __call__(self, t_s: float, runner) -> None:
         for d in self.tick(t_s, runner):

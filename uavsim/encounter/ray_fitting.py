@@ -117,6 +117,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from sensors.detection import Detection
+from sensors.devices.laser_group import miss_rows_as_rays
 from sensors.devices.lidar import Lidar
 from sensors.devices.rangefinder import Rangefinder
 from sensors.frames import detection_point_world
@@ -251,11 +252,7 @@ class RayFitting:
         raw, self._raw_misses = self._raw_misses, []
         if not raw:
             return
-        for i, (sid, t, o, _) in enumerate(raw):
-            if o is None:   # a block of a laser group's ticks: the rays as one sink call would give them
-                k, m = len(t), len(sid)
-                rays = t[:, 1:].reshape(k * m, 6)
-                raw[i] = (list(sid) * k, np.repeat(t[:, 0], m), rays[:, :3], rays[:, 3:])
+        raw = [miss_rows_as_rays(sid, t) if o is None else (sid, t, o, d) for sid, t, o, d in raw]   # blocks
         index = self._index
         ks: list[int] = []
         for sid, t, _, _ in raw:

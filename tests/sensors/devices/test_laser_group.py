@@ -312,3 +312,17 @@ def test_laser_group_miss_sink_gets_the_culled_rays_too_and_every_tick_gives_a_h
         assert not dist <= 100.0
     near = np.array(near)
     assert np.any((near > 3.0) & (near < 4.0))   # culled rays that pass within 1 m of the ball's surface
+
+
+def test_miss_rows_become_one_sink_call_in_tick_then_member_order():
+    """The compiled loop's miss rows (a tick's time, then each member's origin and direction) are given as
+    ``tick`` gives them: tick by tick, member by member, with each ray's own sensor id."""
+    from sensors.devices.laser_group import miss_rows_as_rays
+
+    rows = np.array([[0.5, 1, 2, 3, 0, 1, 0, 4, 5, 6, 1, 0, 0],
+                     [0.6, 7, 8, 9, 0, 0, 1, 10, 11, 12, 0, 1, 0]], dtype=float)
+    ids, t, o, d = miss_rows_as_rays(("left", "right"), rows)
+    assert ids == ["left", "right", "left", "right"]
+    np.testing.assert_array_equal(t, [0.5, 0.5, 0.6, 0.6])
+    np.testing.assert_array_equal(o, [[1, 2, 3], [4, 5, 6], [7, 8, 9], [10, 11, 12]])
+    np.testing.assert_array_equal(d, [[0, 1, 0], [1, 0, 0], [0, 0, 1], [0, 1, 0]])
