@@ -7,7 +7,8 @@ cold fit and a warm-started refit (200 + 200 returns at 60 m, sigma 0.07 m,
 box-like obstacle seen obliquely; as ``OnlineShapeFitter`` runs it, and from
 a bare ``init``), the safe fit of rays as cast (``fit_rays``, hits and misses
 of an azimuth/elevation grid, cold and warm over two scans), and clustering
-of 2 000 returns.
+of 2 000 returns. Then JSBSim's C172 in the same process (``experiments.jsbsim_reference``) and the
+warm refits scaled to the issues' 2-core machine by it (issue 19's line: fit_rays warm refit <= 20 ms there).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from experiments import jsbsim_reference  # noqa: E402
 from experiments.report import study_parser  # noqa: E402
 from sensors.shapes.clustering import euclidean_clusters  # noqa: E402
 from sensors.shapes.fitting import FitConfig, fit_superellipsoid  # noqa: E402
@@ -86,9 +88,18 @@ def main(argv: list[str] | None = None) -> int:
         ("euclidean_clusters, 2000 returns", lambda: euclidean_clusters(cloud, 1.5)),
     ]
     print(f"{'operation':45s} {'median ms':>10s} {'p90 ms':>8s}   (CPU time, one thread)")
+    medians = {}
     for name, fn in rows:
         med, p90 = _cpu_ms(fn, args.repeats)
+        medians[name] = med
         print(f"{name:45s} {med:10.2f} {p90:8.2f}")
+    ref = jsbsim_reference.c172_flight(repeats=3)
+    print(jsbsim_reference.describe(ref))
+    for name in (n for n in medians if "warm refit" in n):
+        there = jsbsim_reference.on_issue_machine(medians[name], ref)
+        if there is not None:
+            print(f"{name}: {there:.1f} ms scaled to the issues' machine "
+                  f"(JSBSim {jsbsim_reference.ISSUE_MACHINE_RTF:.0f} x there, {ref['rtf_cpu']:.0f} x CPU here)")
     return 0
 
 

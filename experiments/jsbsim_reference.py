@@ -91,6 +91,17 @@ def ratio_line(label: str, rtf_wall: float, rtf_cpu: float, ref: dict[str, Any])
             f"{rtf_cpu / ref['rtf_cpu']:.2f} x (CPU)")
 
 
+ISSUE_MACHINE_RTF = 215.0  # JSBSim's C172 on the 2-core machine issues 18 and 19 were measured on (2026-12-20)
+
+
+def on_issue_machine(ms: float, ref: dict[str, Any]) -> float | None:
+    """A CPU time [ms] measured in this run, scaled to the issues' 2-core machine by JSBSim's CPU real-time
+    factor in the same run (speed taken as proportional to it); None without the reference."""
+    if not ref.get("available"):
+        return None
+    return ms * ref["rtf_cpu"] / ISSUE_MACHINE_RTF
+
+
 def main() -> int:
     print(describe(c172_flight()))
     return 0

@@ -248,7 +248,8 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
     if estimate_only:  # (the rays-as-cast path, safe_fit: an extra Jacobian the point-cloud path skips)
         tie = prob.tie_weight
         prob.tie_weight = 0.0
-        cov_data = _data_covariance(prob.jacobian(best.x), prob.n_res - prob.n_prior)
+        # without the tie the solve's own Jacobian at best.x is the one asked (the same kernel, arguments, point)
+        cov_data = _data_covariance(best.jac if tie == 0.0 else prob.jacobian(best.x), prob.n_res - prob.n_prior)
         prob.tie_weight = tie
     alternative = None
     if other:

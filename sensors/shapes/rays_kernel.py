@@ -19,7 +19,7 @@ import numpy as np
 
 from uavsim import fastpath
 
-__all__ = ["penetration_kn", "first_deeper", "points_depth_k"]
+__all__ = ["penetration_kn", "first_deeper", "points_depth_k", "nearest_to_lines"]
 
 
 @numba.njit(cache=True)
@@ -155,6 +155,28 @@ def points_depth_k(centers, cy, sy, sizes, exps, pts):  # pragma: no cover - com
     return out
 
 
+@numba.njit(cache=True)
+def nearest_to_lines(so, sd, pts):  # pragma: no cover - compiled
+    """For each line so[s] + t sd[s] (unit sd), the index of the point (H, 3) nearest to it (the first of
+    equals): v = p - so, t = v . sd, |v - t sd|^2 summed over x, y, z in that order (as ``np.einsum``)."""
+    S, H = so.shape[0], pts.shape[0]
+    out = np.zeros(S, np.int64)
+    for s in range(S):
+        best = math.inf
+        for h in range(H):
+            v0, v1, v2 = pts[h, 0] - so[s, 0], pts[h, 1] - so[s, 1], pts[h, 2] - so[s, 2]
+            t = v0 * sd[s, 0]
+            t += v1 * sd[s, 1]
+            t += v2 * sd[s, 2]
+            p0, p1, p2 = v0 - t * sd[s, 0], v1 - t * sd[s, 1], v2 - t * sd[s, 2]
+            d = p0 * p0
+            d += p1 * p1
+            d += p2 * p2
+            if d < best or h == 0:
+                best, out[s] = d, h
+    return out
+
+
 def _probe():
     """A box-like and a round shape, rays through, grazing, parallel to an axis and missing, sampled both
     ways; hit-ray ends inside and out."""
@@ -169,7 +191,8 @@ def _probe():
     b = penetration_kn(centers, c, s, sizes, exps, org, dirs, lengths, 0, 0)
     pts = np.array([[0.5, 0.2, 0.1], [1.0, -0.5, 0.2], [5.0, 5.0, 5.0]])
     hit = [first_deeper(centers[k], c, s, sizes[k], exps[k], org, dirs, lengths, 6, 4, 0.05, 2) for k in range(2)]
-    return np.concatenate([a.ravel(), b.ravel(), points_depth_k(centers, c, s, sizes, exps, pts), hit])
+    near = nearest_to_lines(org, dirs / np.linalg.norm(dirs, axis=1)[:, None], np.vstack([pts, centers]))
+    return np.concatenate([a.ravel(), b.ravel(), points_depth_k(centers, c, s, sizes, exps, pts), hit, near])
 
 
 FAST = fastpath.kernel_family("rays", "the safe fit's free-space tests (ray and point depth into candidate shapes)",

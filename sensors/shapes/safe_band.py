@@ -79,7 +79,7 @@ def _band_ball(cons, hits, up: bool, steps: int, cap: float, lo_e: float, margin
             cands.append(c)
             sizes.append(np.full(3, min(a + margin_m, cap)))
     lo = np.full(3, lo_e)
-    k = cons.first_ok(cands, 0.0, sizes, [lo] * len(cands), batch=1) if cands else -1
+    k = cons.first_ok(zip(cands, sizes, [lo] * len(cands)), 0.0)
     return (cands[k], sizes[k], lo) if k >= 0 else None
 
 

@@ -332,15 +332,15 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     # misses are constraints on the estimate too: one entered deeper than the tolerance (its free-space
     # rows are soft) is shrunk until none is; failing that, the margins may at least not make it worse
     depth_k = -1
-    if cons.depth(center, yaw, sizes, exps) > cons.test_tol:
+    if not cons.admits(center, yaw, sizes, exps, samples=10, refine=6):
         # first the extent along the line of sight alone, its seen face kept (module docstring, step 6)
         thinned = _thin_along_view(cons, center, rot, yaw, sizes, exps, view, far, DEPTH_AXIS_COS,
                                    hits + 3.0 * sigma * rays.directions[h])
         if thinned is not None:
             depth_k, (center, sizes) = 0, thinned
-    if depth_k < 0 and cons.depth(center, yaw, sizes, exps) > cons.test_tol:
+    if depth_k < 0 and not cons.admits(center, yaw, sizes, exps, samples=10, refine=6):
         shrink = np.linspace(0.98, 0.6, 20)
-        k = cons.first_ok([center] * len(shrink), yaw, [sizes * f for f in shrink], [exps] * len(shrink), batch=5)
+        k = cons.first_ok(((center, sizes * f, exps) for f in shrink), yaw)
         if k >= 0:
             sizes = sizes * shrink[k]
         else:

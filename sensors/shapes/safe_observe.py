@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from sensors.shapes import rays_kernel
 from sensors.shapes.rays import RaySet
 
 __all__: list[str] = []  # the safe fit's internals (``safe_fit`` imports them by name)
@@ -36,11 +37,11 @@ def _closed_sides(sil5, rays: RaySet, center, yaw) -> np.ndarray:
         pts = hp[hs == scans[int(n_scan)]]
         if not len(pts):
             continue
-        v = pts[None, :, :] - so[k][:, None, :]                      # (S, H, 3)
-        t = np.einsum("shk,sk->sh", v, sd[k])
-        perp = v - t[:, :, None] * sd[k][:, None, :]                # hit minus its foot on the ray
-        j = np.argmin(np.einsum("shk,shk->sh", perp, perp), axis=1)
-        off = -perp[np.arange(len(k)), j] @ rot                     # hit -> ray, local axes
+        j = rays_kernel.nearest_to_lines(np.ascontiguousarray(so[k]), np.ascontiguousarray(sd[k]),
+                                         np.ascontiguousarray(pts))
+        v = pts[j] - so[k]
+        perp = v - np.einsum("sk,sk->s", v, sd[k])[:, None] * sd[k]  # nearest hit minus its foot on the ray
+        off = -perp @ rot  # hit -> ray, local axes
         mag = np.linalg.norm(off, axis=1, keepdims=True)
         big = np.abs(off) >= 0.5 * np.maximum(mag, 1e-12)
         out[:, 0] |= np.any(big & (off > 0), axis=0)

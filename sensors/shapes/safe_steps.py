@@ -71,34 +71,36 @@ class _Constraints:
             worst = np.maximum(worst, self._ends_depth(centers, yaw, sizes, exps))
         return worst
 
-    def first_ok(self, centers, yaw, sizes, exps, batch: int = 1) -> int:
-        """Index of the first candidate no ray enters deeper than the tolerance (-1: none); the first
-        ``batch`` tested alone (they usually pass), the rest together."""
-        for sl in (slice(0, batch), slice(batch, None)):
-            if not len(centers[sl]):
-                continue
-            ok = np.flatnonzero(self.depth_many(centers[sl], yaw, sizes[sl], exps[sl]) <= self.test_tol)
-            if len(ok):
-                return (sl.start or 0) + int(ok[0])
+    def first_ok(self, candidates, yaw) -> int:
+        """Index of the first of ``candidates`` (an iterable of (centre, sizes, exponents), built as far as
+        needed) no ray enters deeper than the tolerance (-1: none): each rejected at the first ray entering
+        too deep (the ray that rejected the last one tried first); the same index as the smallest k with
+        ``depth_many(...)[k] <= test_tol``."""
+        for k, (c, s, e) in enumerate(candidates):
+            if self.admits(c, yaw, s, e):
+                return k
         return -1
 
+    def admits(self, center, yaw, sizes, exps, samples: int = 6, refine: int = 4, tol: float | None = None) -> bool:
+        """Whether no ray enters the one shape deeper than ``tol`` (default ``test_tol``) [m]: ``depth`` of
+        the same sampling <= tol, stopped at the first ray that enters too deep."""
+        tol = self.test_tol if tol is None else tol
+        c = np.ascontiguousarray(center, dtype=float)
+        s, ex = np.ascontiguousarray(sizes, dtype=float), np.ascontiguousarray(exps, dtype=float)
+        if len(self.o):
+            j = rays_kernel.first_deeper(c, math.cos(yaw), math.sin(yaw), s, ex, self.o, self.d, self.t, samples,
+                                         refine, tol, self.last_bad)
+            if j >= 0:
+                self.last_bad = j
+                return False
+        return not len(self.ends) or self._ends_depth(c[None], yaw, s[None], ex[None])[0] <= tol
 
     def first_ok_ladder(self, centers, yaw, sizes, exps) -> int:
         """``first_ok`` of a ladder of shapes from the largest down, by bisection: the first rung alone,
         then (if free space rejects it and accepts the last) halving the interval (a larger rung of the
         same growth is taken to be entered at least as deep)."""
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        ex = np.ascontiguousarray(exps, dtype=float)
-
-        def ok(k):  # early exit at the first ray entering too deep (the last such ray tried first)
-            c, s = np.ascontiguousarray(centers[k], dtype=float), np.ascontiguousarray(sizes[k], dtype=float)
-            if len(self.o):
-                j = rays_kernel.first_deeper(c, cy, sy, s, ex, self.o, self.d, self.t, 6, 4, self.test_tol,
-                                             self.last_bad)
-                if j >= 0:
-                    self.last_bad = j
-                    return False
-            return not len(self.ends) or self._ends_depth(c[None], yaw, s[None], ex[None])[0] <= self.test_tol
+        def ok(k):
+            return self.admits(centers[k], yaw, sizes[k], exps)
 
         n = len(centers)
         if ok(0):
@@ -146,7 +148,7 @@ def _thin_along_view(cons, center, rot, yaw, sizes, exps, view, far, min_cos: fl
     keep = [j for j in range(len(thin)) if np.mean(_shape(cand_c[j], yaw, cand_s[j], exps).contains(inner)) >= need]
     if not keep:
         return None
-    k = cons.first_ok([cand_c[j] for j in keep], yaw, [cand_s[j] for j in keep], [exps] * len(keep), batch=5)
+    k = cons.first_ok(((cand_c[j], cand_s[j], exps) for j in keep), yaw)
     return (cand_c[keep[k]], cand_s[keep[k]]) if k >= 0 else None
 
 
@@ -173,7 +175,7 @@ def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exp
     lam, one = np.ones(3), np.zeros(3, bool)
     c1, s1 = cand(lam, one)
     c0, s0 = cand(np.zeros(3), one)
-    first = cons.first_ok([c1, c0], yaw, [s1, s0], [safe_exps, safe_exps])
+    first = cons.first_ok([(c1, s1, safe_exps), (c0, s0, safe_exps)], yaw)
     if first == 0:
         return c1, s1, safe_exps
     if first < 0:
@@ -187,8 +189,7 @@ def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exp
     if np.sum(observed) >= 2:
         common = [sh for sh, fo in _LADDER if not fo and 0.0 < sh < 1.0]
         last = np.arange(3) == seq[-1]
-        placed = [cand(np.where(observed, sh, 0.0), last) for sh in common]
-        k = cons.first_ok([p[0] for p in placed], yaw, [p[1] for p in placed], [safe_exps] * len(placed))
+        k = cons.first_ok((cand(np.where(observed, sh, 0.0), last) + (safe_exps,) for sh in common), yaw)
         if k >= 0:
             floor, one = common[k], last
     lam = np.where(observed, floor, 0.0)
@@ -204,8 +205,7 @@ def _margins(cons, center, rot, yaw, sizes, grown, observed, far, exps, safe_exp
             cands.append((lv, ov))
         if not cands:
             continue
-        placed = [cand(lv, ov) for lv, ov in cands]
-        k = cons.first_ok([p[0] for p in placed], yaw, [p[1] for p in placed], [safe_exps] * len(placed))
+        k = cons.first_ok((cand(lv, ov) + (safe_exps,) for lv, ov in cands), yaw)
         if k >= 0:
             lam, one = cands[k]
     c, s_ = cand(lam, one)
@@ -268,7 +268,7 @@ def _hits_box(cons, points, center, yaw, exps, view, lo_e):
                 cands.append((mid, vy, half * f, np.array(ve, float)))
     for vy in yaws:
         sel = [c for c in cands if c[1] == vy]
-        k = cons.first_ok([c[0] for c in sel], vy, [c[2] for c in sel], [c[3] for c in sel], batch=1)
+        k = cons.first_ok(((c[0], c[2], c[3]) for c in sel), vy)
         if k >= 0:
             return sel[k]
     return None

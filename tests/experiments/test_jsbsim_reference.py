@@ -13,6 +13,13 @@ def test_without_jsbsim_the_reference_is_reported_missing_not_invented(monkeypat
     assert ref["available"] is False and "pip install" in ref["reason"]
     assert "not measured" in jsbsim_reference.describe(ref)
     assert jsbsim_reference.ratio_line("x", 100.0, 100.0, ref) == ""
+    assert jsbsim_reference.on_issue_machine(10.0, ref) is None
+
+
+def test_a_time_scales_to_the_issue_machine_by_the_reference_speed():
+    # a machine twice as fast as the issue's (JSBSim 430 x CPU) takes half the time: 10 ms here is 20 ms there
+    ref = {"available": True, "rtf_cpu": 2 * jsbsim_reference.ISSUE_MACHINE_RTF}
+    assert jsbsim_reference.on_issue_machine(10.0, ref) == 20.0
 
 
 def test_the_c172_flies_its_autopilot_holds():

@@ -80,3 +80,40 @@ def test_first_deeper_finds_a_ray_entering_too_deep_whichever_is_tried_first():
         assert j >= 0 and depth[j] > tol
     assert rays_kernel.first_deeper(c, math.cos(0.3), math.sin(0.3), s, e, o, d, t, 6, 4,
                                     float(depth.max()), 3) == -1
+
+
+def test_nearest_to_lines_is_the_brute_force_nearest_point_to_each_line():
+    rng = np.random.default_rng(8)
+    so = rng.normal(0.0, 20.0, (40, 3))
+    sd = rng.normal(size=(40, 3))
+    sd /= np.linalg.norm(sd, axis=1, keepdims=True)
+    pts = rng.normal(0.0, 3.0, (150, 3))
+    v = pts[None] - so[:, None]
+    perp = v - np.sum(v * sd[:, None], axis=2)[..., None] * sd[:, None]
+    dist2 = np.sum(perp * perp, axis=2)
+    got = rays_kernel.nearest_to_lines(so, sd, pts)
+    assert len(set(got.tolist())) > 5  # not one point for all lines
+    np.testing.assert_allclose(dist2[np.arange(40), got], dist2.min(axis=1), rtol=1e-12, atol=0.0)
+
+
+def test_sequential_first_ok_picks_the_candidate_the_batch_depths_pick():
+    # first_ok stops at the first ray that enters too deep and at the first candidate none does: the same
+    # index as testing every candidate against every ray (depth_many), for candidates accepted early, late
+    # or never, whichever ray rejected the previous candidate
+    from sensors.shapes.rays import RaySet
+    from sensors.shapes.safe_steps import _Constraints
+
+    rng = np.random.default_rng(9)
+    o, d, t = _rays(rng, 300)
+    rays = RaySet.build(o, d, np.where(np.arange(300) % 5 == 0, 31.0, np.inf), 200.0, np.zeros(300, int))
+    cons = _Constraints(rays, 0.1, 0.3)
+    centers = np.tile([0.1, 0.0, 0.2], (12, 1))
+    exps = np.tile([3.0, 3.0, 2.0], (12, 1))
+    picked = set()
+    for scale in (0.3, 0.6, 1.0, 1.5, 3.0, 6.0):
+        sizes = np.outer(np.linspace(2.0, 0.1, 12), [1.5, 0.8, 1.0]) * scale
+        ref = np.flatnonzero(cons.depth_many(centers, 0.3, sizes, exps) <= cons.test_tol)
+        want = int(ref[0]) if len(ref) else -1
+        assert cons.first_ok(zip(centers, sizes, exps), 0.3) == want
+        picked.add(want)
+    assert -1 in picked and len(picked) >= 5  # early, late and never
