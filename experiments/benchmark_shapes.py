@@ -42,6 +42,28 @@ def _cpu_ms(fn, repeats: int) -> tuple[float, float]:
     return float(np.median(times)), float(np.percentile(times, 90))
 
 
+def _scaled(fns: dict, repeats: int, rounds: int = 5) -> None:
+    """The warm refits on the issues' machine: in each round JSBSim's C172 (60 s) then each refit's median,
+    scaled by that round's JSBSim CPU factor (``jsbsim_reference.on_issue_machine``); the median over the
+    rounds (a machine whose speed drifts within a run shifts both figures of a round alike)."""
+    names = [n for n in fns if "warm refit" in n]
+    got: dict[str, list[float]] = {n: [] for n in names}
+    factors = []
+    for _ in range(rounds):
+        ref = jsbsim_reference.c172_flight(repeats=1)
+        if not ref.get("available"):
+            print(jsbsim_reference.describe(ref))
+            return
+        factors.append(ref["rtf_cpu"])
+        for n in names:
+            got[n].append(jsbsim_reference.on_issue_machine(_cpu_ms(fns[n], repeats)[0], ref))
+    print(f"scaled to the issues' machine (JSBSim's C172 {jsbsim_reference.ISSUE_MACHINE_RTF:.0f} x there; here "
+          f"{min(factors):.0f}-{max(factors):.0f} x CPU over {rounds} rounds, each beside its refits):")
+    for n in names:
+        v = got[n]
+        print(f"  {n:45s} median {float(np.median(v)):6.1f} ms  (rounds {min(v):.1f}-{max(v):.1f})")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = study_parser("python -m experiments.benchmark_shapes", __doc__.split("\n")[0], out="none", quick=None,
                       seed=None)
@@ -88,18 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         ("euclidean_clusters, 2000 returns", lambda: euclidean_clusters(cloud, 1.5)),
     ]
     print(f"{'operation':45s} {'median ms':>10s} {'p90 ms':>8s}   (CPU time, one thread)")
-    medians = {}
     for name, fn in rows:
         med, p90 = _cpu_ms(fn, args.repeats)
-        medians[name] = med
         print(f"{name:45s} {med:10.2f} {p90:8.2f}")
-    ref = jsbsim_reference.c172_flight(repeats=3)
-    print(jsbsim_reference.describe(ref))
-    for name in (n for n in medians if "warm refit" in n):
-        there = jsbsim_reference.on_issue_machine(medians[name], ref)
-        if there is not None:
-            print(f"{name}: {there:.1f} ms scaled to the issues' machine "
-                  f"(JSBSim {jsbsim_reference.ISSUE_MACHINE_RTF:.0f} x there, {ref['rtf_cpu']:.0f} x CPU here)")
+    _scaled(dict(rows), args.repeats)
     return 0
 
 

@@ -151,10 +151,13 @@ def _scan_border(rays: RaySet, idx: np.ndarray, range_sigma_m: float, neighbours
     dist, near_hit = cKDTree(qh).query(qm, k=1)
     # a border miss has a hit among its neighbours and no other miss in the gap to its nearest hit
     # (with unequal steps the second column's misses are as near as the next row's hits)
-    mid = 0.5 * (qm + qh[near_hit])
-    # (the miss itself is 0.5 gap from the middle: the nearest miss is another one if nearer than 0.45)
-    blocked = cKDTree(qm).query(mid, k=1)[0] < 0.45 * dist
-    border = np.any(is_hit[nn], axis=1) & ~blocked
+    # (the miss itself is 0.5 gap from the middle: the nearest miss is another one if nearer than 0.45;
+    # asked only of the misses with a hit among their neighbours)
+    border = np.any(is_hit[nn], axis=1)
+    c = np.flatnonzero(border)
+    if len(c):
+        mid = 0.5 * (qm[c] + qh[near_hit[c]])
+        border[c] = cKDTree(qm).query(mid, k=1)[0] >= 0.45 * dist[c]
     if not np.any(border):
         return None
     bm = mi[border]
