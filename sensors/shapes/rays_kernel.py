@@ -156,13 +156,17 @@ def points_depth_k(centers, cy, sy, sizes, exps, pts):  # pragma: no cover - com
 
 
 @numba.njit(cache=True)
-def nearest_to_lines(so, sd, pts):  # pragma: no cover - compiled
-    """For each line so[s] + t sd[s] (unit sd), the index of the point (H, 3) nearest to it (the first of
-    equals): v = p - so, t = v . sd, |v - t sd|^2 summed over x, y, z in that order (as ``np.einsum``)."""
+def nearest_to_lines(so, sd, pts, rel_tol, abs_tol):  # pragma: no cover - compiled
+    """For each line so[s] + t sd[s] (unit sd): the index of the point (H, 3) nearest to it (the first of
+    equals; squared distance |v - (v . sd) sd|^2, v = p - so, summed over x, y, z in that order) and
+    whether another point lies within ``rel_tol`` x that + ``abs_tol`` [m^2] of it (a near tie, which a
+    different summation order may break the other way) -> (index (S,), near tie (S,))."""
     S, H = so.shape[0], pts.shape[0]
     out = np.zeros(S, np.int64)
+    tie = np.zeros(S, np.bool_)
     for s in range(S):
         best = math.inf
+        second = math.inf
         for h in range(H):
             v0, v1, v2 = pts[h, 0] - so[s, 0], pts[h, 1] - so[s, 1], pts[h, 2] - so[s, 2]
             t = v0 * sd[s, 0]
@@ -173,9 +177,12 @@ def nearest_to_lines(so, sd, pts):  # pragma: no cover - compiled
             d += p1 * p1
             d += p2 * p2
             if d < best or h == 0:
+                second = best
                 best, out[s] = d, h
-    return out
-
+            elif d < second:
+                second = d
+        tie[s] = not (second > best * (1.0 + rel_tol) + abs_tol)
+    return out, tie
 
 def _probe():
     """A box-like and a round shape, rays through, grazing, parallel to an axis and missing, sampled both
@@ -191,8 +198,9 @@ def _probe():
     b = penetration_kn(centers, c, s, sizes, exps, org, dirs, lengths, 0, 0)
     pts = np.array([[0.5, 0.2, 0.1], [1.0, -0.5, 0.2], [5.0, 5.0, 5.0]])
     hit = [first_deeper(centers[k], c, s, sizes[k], exps[k], org, dirs, lengths, 6, 4, 0.05, 2) for k in range(2)]
-    near = nearest_to_lines(org, dirs / np.linalg.norm(dirs, axis=1)[:, None], np.vstack([pts, centers]))
-    return np.concatenate([a.ravel(), b.ravel(), points_depth_k(centers, c, s, sizes, exps, pts), hit, near])
+    near, tie = nearest_to_lines(org, dirs / np.linalg.norm(dirs, axis=1)[:, None], np.vstack([pts, centers]),
+                                 1e-9, 1e-15)
+    return np.concatenate([a.ravel(), b.ravel(), points_depth_k(centers, c, s, sizes, exps, pts), hit, near, tie])
 
 
 FAST = fastpath.kernel_family("rays", "the safe fit's free-space tests (ray and point depth into candidate shapes)",

@@ -37,16 +37,31 @@ def _closed_sides(sil5, rays: RaySet, center, yaw) -> np.ndarray:
         pts = hp[hs == scans[int(n_scan)]]
         if not len(pts):
             continue
-        j = rays_kernel.nearest_to_lines(np.ascontiguousarray(so[k]), np.ascontiguousarray(sd[k]),
-                                         np.ascontiguousarray(pts))
-        v = pts[j] - so[k]
-        perp = v - np.einsum("sk,sk->s", v, sd[k])[:, None] * sd[k]  # nearest hit minus its foot on the ray
+        so_k, sd_k = np.ascontiguousarray(so[k]), np.ascontiguousarray(sd[k])
+        j = _nearest_hits(so_k, sd_k, np.ascontiguousarray(pts))
+        v = pts[j] - so_k
+        perp = v - np.einsum("sk,sk->s", v, sd_k)[:, None] * sd_k  # nearest hit minus its foot on the ray
         off = -perp @ rot  # hit -> ray, local axes
         mag = np.linalg.norm(off, axis=1, keepdims=True)
         big = np.abs(off) >= 0.5 * np.maximum(mag, 1e-12)
         out[:, 0] |= np.any(big & (off > 0), axis=0)
         out[:, 1] |= np.any(big & (off < 0), axis=0)
     return out
+
+
+def _nearest_hits(so, sd, pts) -> np.ndarray:
+    """Index of the hit nearest to each silhouette line (compiled, ``rays_kernel.nearest_to_lines``); a
+    near tie is settled by the squared distances summed as ``np.einsum`` sums them, so the choice is the
+    one of the (S, H, 3) numpy version it replaced, bit for bit."""
+    if rays_kernel.FAST.state is None:
+        rays_kernel.FAST.is_on()  # the compiled kernels' self-check, once per process (uavsim.fastpath)
+    j, tie = rays_kernel.nearest_to_lines(so, sd, pts, 1e-9, 1e-15)
+    if np.any(tie):
+        t = np.flatnonzero(tie)
+        v = pts[None, :, :] - so[t][:, None, :]
+        perp = v - np.einsum("shk,sk->sh", v, sd[t])[:, :, None] * sd[t][:, None, :]
+        j[t] = np.argmin(np.einsum("shk,shk->sh", perp, perp), axis=1)
+    return j
 
 
 def _curved_along(points, center, yaw, view, j, sigma_m: float) -> bool:

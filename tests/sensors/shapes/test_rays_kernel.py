@@ -82,18 +82,36 @@ def test_first_deeper_finds_a_ray_entering_too_deep_whichever_is_tried_first():
                                     float(depth.max()), 3) == -1
 
 
-def test_nearest_to_lines_is_the_brute_force_nearest_point_to_each_line():
+def _einsum_nearest(so, sd, pts):
+    v = pts[None] - so[:, None]
+    perp = v - np.einsum("shk,sk->sh", v, sd)[:, :, None] * sd[:, None, :]
+    return np.argmin(np.einsum("shk,shk->sh", perp, perp), axis=1)
+
+
+def test_the_nearest_hit_to_each_silhouette_line_is_the_numpy_versions_also_at_ties():
+    # the compiled search sums x, y, z in its own order; np.einsum (the version it replaced) in another: a
+    # near tie is flagged and settled by einsum's sums, so the choice is the same. Mirror-image pairs of
+    # hits across each line are exact ties in exact arithmetic.
+    from sensors.shapes.safe_observe import _nearest_hits
+
     rng = np.random.default_rng(8)
-    so = rng.normal(0.0, 20.0, (40, 3))
-    sd = rng.normal(size=(40, 3))
+    so = rng.normal(0.0, 20.0, (60, 3))
+    sd = rng.normal(size=(60, 3))
     sd /= np.linalg.norm(sd, axis=1, keepdims=True)
     pts = rng.normal(0.0, 3.0, (150, 3))
-    v = pts[None] - so[:, None]
-    perp = v - np.sum(v * sd[:, None], axis=2)[..., None] * sd[:, None]
-    dist2 = np.sum(perp * perp, axis=2)
-    got = rays_kernel.nearest_to_lines(so, sd, pts)
-    assert len(set(got.tolist())) > 5  # not one point for all lines
-    np.testing.assert_allclose(dist2[np.arange(40), got], dist2.min(axis=1), rtol=1e-12, atol=0.0)
+    got, tie = rays_kernel.nearest_to_lines(so, sd, pts, 1e-9, 1e-15)
+    assert len(set(got.tolist())) > 5 and not tie.any()  # not one point for all lines; no ties by chance
+    np.testing.assert_array_equal(got, _einsum_nearest(so, sd, pts))
+    mirrored = []
+    for s in range(60):   # two hits mirrored across line s, nearer to it than any other hit
+        foot = so[s] + 40.0 * sd[s]
+        across = np.cross(sd[s], rng.normal(size=3))
+        across *= 1e-3 / np.linalg.norm(across)
+        mirrored += [foot + across, foot - across]
+    pts2 = np.vstack([pts, mirrored])
+    got2, tie2 = rays_kernel.nearest_to_lines(so, sd, pts2, 1e-9, 1e-15)
+    assert tie2.all()
+    np.testing.assert_array_equal(_nearest_hits(so, sd, pts2), _einsum_nearest(so, sd, pts2))
 
 
 def test_sequential_first_ok_picks_the_candidate_the_batch_depths_pick():
