@@ -41,7 +41,9 @@ the ratio printed. The stage-timer run always uses the Python loop (timers need 
 After the standard encounter, JSBSim's C172 flies alone in the same process
 (``experiments.jsbsim_reference``, when JSBSim is installed: ``pip install
 ".[bench]"``) and the ratio of the two real-time factors is printed: the
-figure that does not depend on the machine.
+figure that does not depend on the machine. It is also measured in paired rounds (a JSBSim flight, then
+the encounter, 5 times): a machine whose speed drifts within a run moves both figures of a round alike,
+so the median of the rounds' ratios is the figure the check uses.
 
 Writes ``results.json`` (experiments.results) with checks against the
 acceptance targets (>= 100 x real time, aim 200 x; >= 1 x JSBSim).
@@ -137,6 +139,22 @@ def reference_loop(s: Scenario, repeats: int) -> dict[str, Any]:
             "rtf_cpu": max(r.sim_time_s / r.cpu_time_s for r in runs)}
 
 
+def paired_ratio(s: Scenario, rounds: int = 5) -> dict[str, Any] | None:
+    """The encounter's CPU real-time factor over JSBSim's C172 (``jsbsim_reference``), in ``rounds`` rounds of
+    one JSBSim flight then one encounter -> {"ratios", "median", "jsbsim_rtf_cpu", "encounter_rtf_cpu"}; None
+    without JSBSim."""
+    ratios, refs, enc = [], [], []
+    for _ in range(rounds):
+        ref = jsbsim_reference.c172_flight(repeats=1)
+        if not ref.get("available"):
+            return None
+        r = run_encounter(s, record=False, profile=False)
+        refs.append(ref["rtf_cpu"])
+        enc.append(r.sim_time_s / r.cpu_time_s)
+        ratios.append(enc[-1] / refs[-1])
+    return {"ratios": ratios, "median": statistics.median(ratios), "jsbsim_rtf_cpu": refs, "encounter_rtf_cpu": enc}
+
+
 def print_measurement(m: dict[str, Any]) -> None:
     print(f"\n{m['scenario']}: {m['obstacles']} obstacles, {m['sim_time_s']:.0f} s simulated, "
           f"{m['physics_steps']} physics steps, {m['detections']} detections, {m['tracks_created']} tracks "
@@ -174,6 +192,12 @@ def run(out_dir: str | Path | None = None, quick: bool = False, repeats: int = 3
     line = jsbsim_reference.ratio_line("standard encounter", std["rtf_best"], std["rtf_cpu"], ref)
     if line:
         print(line + " (target >= 1 x)")
+    results["paired_jsbsim"] = pair = paired_ratio(base, 2 if quick else 5)
+    if pair is not None:
+        print(f"paired rounds (JSBSim flight, then the encounter; CPU): ratio median {pair['median']:.2f} x "
+              f"(rounds {min(pair['ratios']):.2f}-{max(pair['ratios']):.2f}; JSBSim {min(pair['jsbsim_rtf_cpu']):.0f}-"
+              f"{max(pair['jsbsim_rtf_cpu']):.0f} x, encounter {min(pair['encounter_rtf_cpu']):.0f}-"
+              f"{max(pair['encounter_rtf_cpu']):.0f} x) (target >= 1 x)")
     results["standard_python_loop"] = ref_loop = reference_loop(base, repeats)
     print(f"same encounter by the runner's Python loop (UAVSIM_LOOP=python, the reference; bit-identical results): "
           f"best {ref_loop['rtf_best']:.1f} x wall, {ref_loop['rtf_cpu']:.1f} x CPU; the compiled loop is "
@@ -194,10 +218,10 @@ def run(out_dir: str | Path | None = None, quick: bool = False, repeats: int = 3
     rtf = results["standard"]["rtf_best"]
     checks = [Check("standard encounter real-time factor (one core)", rtf, f">= {TARGET_RTF:g} x (aim {AIM_RTF:g} x)",
                     "x", rtf >= TARGET_RTF)]
-    if ref.get("available"):
-        ratio = std["rtf_cpu"] / ref["rtf_cpu"]
-        checks.append(Check("standard encounter / JSBSim C172 flight only (CPU real-time factors, same run)", ratio,
-                            ">= 1", "x", ratio >= 1.0))
+    if pair is not None:
+        ratio = pair["median"]
+        checks.append(Check("standard encounter / JSBSim C172 flight only (CPU real-time factors, median of "
+                            "paired rounds)", ratio, ">= 1", "x", ratio >= 1.0))
     print(f"\nacceptance: standard encounter {rtf:.1f} x real time: "
           f"{'PASS' if rtf >= TARGET_RTF else 'FAIL'} (target >= {TARGET_RTF:g} x)")
     if out_dir is not None:

@@ -22,3 +22,9 @@ def test_benchmark_quick_writes_stage_costs(tmp_path):
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc["checks"][0]["name"].startswith("standard encounter real-time factor")
     assert len(with_obstacles(load_scenario(STANDARD), 50).obstacles) == 50
+    pair = res["paired_jsbsim"]
+    if pair is not None:   # with JSBSim installed: each round's ratio is its two figures' quotient
+        assert len(pair["ratios"]) == 2
+        for q, e, j in zip(pair["ratios"], pair["encounter_rtf_cpu"], pair["jsbsim_rtf_cpu"]):
+            assert q == pytest.approx(e / j) and e > 0 and j > 0
+        assert doc["checks"][1]["value"] == pytest.approx(pair["median"])
