@@ -1,6 +1,6 @@
 """Safe superellipsoid fits on a broad obstacle distribution: ``fit_rays`` (hits and misses as cast).
 
-``python -m experiments.shape_safety --out DIR [--quick] [--seed N] [--independent-exponents]``
+``python -m experiments.shape_safety --out DIR [--quick] [--seed N] [--independent-exponents] [--free-q]``
 
 The distribution (every figure of this study holds for it, and only for it):
 
@@ -83,7 +83,7 @@ def random_obstacle(rng: np.random.Generator, independent_exponents: bool = Fals
 
 
 def run_trial(view: str, sigma_m: float, seed_seq: np.random.SeedSequence,
-              independent_exponents: bool = False) -> dict[str, Any]:
+              independent_exponents: bool = False, free_q: bool = False) -> dict[str, Any]:
     rng = np.random.default_rng(seed_seq)
     truth = random_obstacle(rng, independent_exponents)
     k = int(rng.integers(0, 4))
@@ -96,7 +96,7 @@ def run_trial(view: str, sigma_m: float, seed_seq: np.random.SeedSequence,
     pattern = "azel" if rng.uniform() < 0.5 else "gnomonic"
     ratio = float(rng.choice([1.0, 2.0]))
     d1, r1 = cast_beams(truth, origin, N_HITS, sigma_m, rng, pattern, ratio)
-    fitter = OnlineRayFitter(MAX_RANGE_M, FitConfig(range_sigma_m=sigma_m),
+    fitter = OnlineRayFitter(MAX_RANGE_M, FitConfig(range_sigma_m=sigma_m, independent_q=free_q),
                              SafetyConfig(max_semi_axis_m=SIZE_RANGE_M[1]), seed=int(rng.integers(2**31)))
     f1 = fitter.add_scan(origin, d1, r1)
     s_safe = score_shapes(truth, f1.shape, SCORE_SAMPLES, rng.integers(2**31))
@@ -205,16 +205,18 @@ def _plot(out: Path, rows: list[dict[str, Any]]) -> str:
     return "safety.png"
 
 
-def run(out_dir: str | Path, quick: bool = False, seed: int = 0, independent_exponents: bool = False) -> dict[str, Any]:
+def run(out_dir: str | Path, quick: bool = False, seed: int = 0, independent_exponents: bool = False,
+        free_q: bool = False) -> dict[str, Any]:
     """Run the study, write results.json, trials.csv, summary.csv, safety.png and report.md
-    (``independent_exponents``: ``random_obstacle``'s)."""
+    (``independent_exponents``: ``random_obstacle``'s; ``free_q``: the ray fitter fits q apart from p,
+    ``FitConfig.independent_q``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     n_trials = 8 if quick else 100
     cells = [(v, s) for v in VIEWS for s in SIGMAS_M]
     rows: list[dict[str, Any]] = []
     for (view, sigma), child in zip(cells, np.random.SeedSequence(seed).spawn(len(cells))):
-        rows += [run_trial(view, sigma, ss, independent_exponents) for ss in child.spawn(n_trials)]
+        rows += [run_trial(view, sigma, ss, independent_exponents, free_q) for ss in child.spawn(n_trials)]
     cell_rows = [summarise([r for r in rows if r["view"] == v and r["sigma_m"] == s], view=v, sigma_m=s)
                  for v, s in cells]
     by_view = {v: summarise([r for r in rows if r["view"] == v], view=v, sigma_m="both") for v in VIEWS}
@@ -256,6 +258,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, independent_exp
               "sigmas_m": SIGMAS_M, "views": VIEWS, "size_range_m": SIZE_RANGE_M, "exponent_range": EXP_RANGE,
               "elevation_deg": ELEVATION_DEG, "score_samples": SCORE_SAMPLES,
               "exponents": "p, q, r independent" if independent_exponents else "p = q",
+              "fitted_exponents": "p, q, r (independent_q)" if free_q else "p = q, r",
               "safety": SafetyConfig(max_semi_axis_m=SIZE_RANGE_M[1]).__dict__}
     path = write_results(out, "shape_safety", inputs, figures, checks)
     rep = Report("Safe superellipsoid fits on a broad obstacle distribution")
@@ -282,10 +285,13 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, independent_exp
 def main(argv: list[str] | None = None) -> int:
     ap = study_parser("python -m experiments.shape_safety", __doc__.split("\n")[0],
                       quick="8 trials per cell instead of 100")
+    ap.add_argument("--free-q", action="store_true",
+                    help="the ray fitter fits q apart from p (FitConfig.independent_q: 10 parameters)")
     ap.add_argument("--independent-exponents", action="store_true",
                     help="draw p, q and r each uniform in [1, 8] (eq. 4.40's three; the fitter's family is p = q)")
     args = ap.parse_args(argv)
-    return finish(run(args.out, quick=args.quick, seed=args.seed, independent_exponents=args.independent_exponents),
+    return finish(run(args.out, quick=args.quick, seed=args.seed, independent_exponents=args.independent_exponents,
+                      free_q=args.free_q),
                   args.out)
 
 

@@ -30,6 +30,7 @@ class FitConfig:
     size_prior_m: float = 5.0  # weak log-normal prior on each semi-axis: median ...
     size_prior_log_sigma: float = 1.5  # ... and std of its log (0 disables); bounds sizes the data leave free
     exponent_bounds: tuple[float, float] = (1.0, 10.0)
+    independent_q: bool = False  # fit q apart from p (eq. 4.40's three exponents: 10 parameters; False: p = q)
     max_points: int = 300  # hits used in the residuals (subsampled, seeded)
     silhouette_max_rays: int = 40  # virtual rays per scan
     max_nfev: int = 60

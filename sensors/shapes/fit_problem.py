@@ -196,6 +196,11 @@ def _silhouette_rays(pts, org, inv, cfg: FitConfig, offset_spacings: float | Non
     return np.vstack(out_o), np.vstack(out_d), np.concatenate(out_s)
 
 
+def _exps_of(ths: np.ndarray) -> np.ndarray:
+    """Exponents (p, q, r) (K, 3) of parameter vectors (K, 9: q = p) or (K, 10: q the last)."""
+    return np.stack([ths[:, 7], ths[:, 9] if ths.shape[1] > 9 else ths[:, 7], ths[:, 8]], axis=1)
+
+
 class _Problem:
     """Precomputed data and the vectorised residual vector of one fit."""
 
@@ -254,14 +259,15 @@ class _Problem:
 
     def shape_of(self, th: np.ndarray) -> Superellipsoid:
         a, b, c = np.exp(th[3:6])
-        return Superellipsoid(a, b, c, th[7], th[7], th[8], center_m=tuple(th[:3]), yaw_rad=float(th[6]))
+        return Superellipsoid(a, b, c, th[7], th[9] if len(th) > 9 else th[7], th[8], center_m=tuple(th[:3]),
+                              yaw_rad=float(th[6]))
 
     def residuals_batch(self, ths: np.ndarray) -> np.ndarray:
-        """Residual vectors for K parameter vectors at once: (K, 9) -> (K, n_residuals)."""
+        """Residual vectors for K parameter vectors at once: (K, P) -> (K, n_residuals), P = 9 or 10."""
         cfg = self.cfg
         K = len(ths)
         sizes = np.exp(ths[:, 3:6])[:, None, :]
-        exps = np.stack([ths[:, 7], ths[:, 7], ths[:, 8]], axis=1)[:, None, :]
+        exps = _exps_of(ths)[:, None, :]
         cy, sy = np.cos(ths[:, 6]), np.sin(ths[:, 6])
         def rot(v):
             out = np.empty(np.broadcast_shapes(v.shape, (K, 1, 3)))
@@ -333,7 +339,7 @@ class _Problem:
     def depth_batch(self, ths: np.ndarray) -> np.ndarray:
         """Extent [m] of each shape along the mean horizontal view direction (support function x 2)."""
         sizes = np.exp(ths[:, 3:6])[:, None, :]
-        exps = np.stack([ths[:, 7], ths[:, 7], ths[:, 8]], axis=1)[:, None, :]
+        exps = _exps_of(ths)[:, None, :]
         cy, sy = np.cos(ths[:, 6]), np.sin(ths[:, 6])
         surf = np.sign(_SPHERE) * np.abs(_SPHERE)[None] ** (1.0 / exps) * sizes  # (K, S, 3)
         w = np.stack([self.view[0] * cy + self.view[1] * sy,
@@ -394,7 +400,7 @@ class _Problem:
             fresh = not (last is not None and np.array_equal(last[0], th) and last[1] == self.hit_mode
                          and last[2] == self.depth_ratio and last[3] == self.tie_weight and last[4] is self.sil_o)
             r0 = self.residuals(th) if fresh else last[5]
-            jac = np.empty((len(r0), 9))
+            jac = np.empty((len(r0), len(th)))
             jacobian_exact(np.asarray(th, dtype=float), *self._kernel_args(), r0, jac)
             return jac
         h = 1e-6 * np.maximum(1.0, np.abs(th))
@@ -462,12 +468,15 @@ def _cold_starts(prob: _Problem, pts: np.ndarray, org: np.ndarray, cfg: FitConfi
     starts = []
     for eh, ev in ((4.0, 4.0), (1.0, 6.0)):  # free section, then the round one (p = q = 1)
         th = np.concatenate([center, np.log(half), [yaw], [np.clip(eh, lo, hi), np.clip(ev, lo, hi)]])
-        starts.append(th)
+        starts.append(np.append(th, th[7]) if cfg.independent_q else th)
     return starts
 
 
 def _theta_of(shape: Superellipsoid, cfg: FitConfig) -> np.ndarray:
     lo, hi = cfg.exponent_bounds
-    eh = float(np.clip(0.5 * (shape.p + shape.q), lo, hi))
     ev = float(np.clip(shape.r, lo, hi))
+    if cfg.independent_q:
+        return np.concatenate([shape.center_m, np.log(shape.sizes_m), [shape.yaw_rad],
+                               np.clip([shape.p, ev, shape.q], lo, hi)])
+    eh = float(np.clip(0.5 * (shape.p + shape.q), lo, hi))
     return np.concatenate([shape.center_m, np.log(shape.sizes_m), [shape.yaw_rad], [eh, ev]])

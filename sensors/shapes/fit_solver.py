@@ -55,6 +55,11 @@ import numpy as np
 
 from sensors.shapes.fit_kernel import jacobian_exact, residuals_one
 
+# numba's on-disk cache of solve_trf holds the fit_kernel functions it calls compiled in, and is keyed on
+# this file alone: a change of fit_kernel with this file untouched loads the old kernels (the fitting
+# family's self-check, which compares with the Python source, then switches the fast path off). Since
+# fit_kernel takes 9 or 10 parameters (q apart: FitConfig.independent_q).
+
 _EPS = float(np.finfo(float).eps)
 
 

@@ -193,13 +193,15 @@ def fit_superellipsoid(points, origins, config: FitConfig | None = None,
 
     def bounds(round_section: bool):  # round section: p = q = exponent_bounds[0] (and a = b)
         hi_p = lo_e + 1e-9 if round_section else hi_e
-        return (np.array([-np.inf] * 3 + [lo_s] * 3 + [-np.inf, lo_e, lo_e]),
-                np.array([np.inf] * 3 + [hi_s] * 3 + [np.inf, hi_p, hi_e]))
+        q = ([lo_e], [hi_p]) if cfg.independent_q else ([], [])  # q (the 10th parameter) as p
+        return (np.array([-np.inf] * 3 + [lo_s] * 3 + [-np.inf, lo_e, lo_e] + q[0]),
+                np.array([np.inf] * 3 + [hi_s] * 3 + [np.inf, hi_p, hi_e] + q[1]))
 
     if init is not None:
         th_init = _theta_of(init, cfg)
         th_init[:3] -= shift
-        circular = bool(init.p <= lo_e + 1e-6 and abs(math.log(init.a_m / init.b_m)) < 0.02)
+        circular = bool(init.p <= lo_e + 1e-6 and abs(math.log(init.a_m / init.b_m)) < 0.02
+                        and (not cfg.independent_q or init.q <= lo_e + 1e-6))
         starts = [(th_init, circular)]
     else:
         starts = list(zip(_cold_starts(prob, pts, org, cfg), (False, True)))
@@ -321,7 +323,7 @@ def warm_up() -> None:
 
 
 def _data_covariance(jac: np.ndarray, n_data: int) -> np.ndarray:
-    """Gauss-Newton covariance (9, 9) of theta from the data rows only (hits, free space, silhouettes).
+    """Gauss-Newton covariance (P, P) of theta from the data rows only (hits, free space, silhouettes).
 
     The priors and the circular tie are left out (the tie row is zeroed by the caller), so a size the
     data leave free has a large variance rather than the prior's. Regularised by 1e-9 x the mean
@@ -329,7 +331,8 @@ def _data_covariance(jac: np.ndarray, n_data: int) -> np.ndarray:
     """
     j = jac[:n_data]
     info = j.T @ j
-    info += 1e-9 * (np.trace(info) / 9 + 1e-12) * np.eye(9)
+    n = info.shape[0]
+    info += 1e-9 * (np.trace(info) / n + 1e-12) * np.eye(n)
     return np.linalg.inv(info)
 
 
@@ -340,18 +343,25 @@ def _size_std(jac: np.ndarray, th: np.ndarray, circular: bool) -> tuple[np.ndarr
     the log-volume gradient is 1 for each log size plus d log V / d exponent
     from ``superellipsoid_volume``. In the circular class the yaw is left out.
     """
-    cols = [0, 1, 2, 3, 4, 5, 7, 8] if circular else list(range(9))
+    P = jac.shape[1]
+    cols = [k for k in range(P) if k != 6] if circular else list(range(P))
     j = jac[:, cols]
     info = j.T @ j
     info += 1e-9 * (np.trace(info) / len(cols) + 1e-12) * np.eye(len(cols))
     cov = np.linalg.inv(info)
     a, b, c = np.exp(th[3:6])
     h = 1e-6
-    lv = lambda p, r: math.log(superellipsoid_volume(a, b, c, p, p, r))  # noqa: E731
-    g_full = np.zeros(9)
+    g_full = np.zeros(P)
     g_full[3:6] = 1.0
-    g_full[7] = (lv(th[7] + h, th[8]) - lv(th[7], th[8])) / h
-    g_full[8] = (lv(th[7], th[8] + h) - lv(th[7], th[8])) / h
+    if P == 9:
+        lv = lambda p, r: math.log(superellipsoid_volume(a, b, c, p, p, r))  # noqa: E731
+        g_full[7] = (lv(th[7] + h, th[8]) - lv(th[7], th[8])) / h
+        g_full[8] = (lv(th[7], th[8] + h) - lv(th[7], th[8])) / h
+    else:   # p, r, q apart
+        lv3 = lambda e: math.log(superellipsoid_volume(a, b, c, e[0], e[2], e[1]))  # noqa: E731
+        e0 = np.array(th[7:10], float)
+        for k in range(3):
+            g_full[7 + k] = (lv3(e0 + h * (np.arange(3) == k)) - lv3(e0)) / h
     g = g_full[cols]
     vol_std = float(math.sqrt(max(g @ cov @ g, 0.0)))
     return np.sqrt(np.maximum(np.diag(cov)[3:6], 0.0)), vol_std
@@ -389,11 +399,15 @@ class OnlineShapeFitter:
 
 
 def _probe():
-    """One cold fit of a box face seen from 12 m (the self-check runs it compiled and as Python)."""
+    """Cold fits of a box face seen from 12 m, p = q and q apart (the self-check runs them compiled and as
+    Python: a numba cache holding another version of a called kernel shows here)."""
     g = np.linspace(-1.0, 1.0, 5)
     pts = np.array([[12.0 - 0.02 * y * y, y, 50.0 + z] for y in g for z in g])
-    sh = sys.modules[__name__].fit_superellipsoid(pts, np.array([0.0, 0.0, 50.0]), FitConfig()).shape
-    return np.array([sh.a_m, sh.b_m, sh.c_m, sh.p, sh.q, sh.r, *sh.center_m, sh.yaw_rad])
+    out = []
+    for cfg in (FitConfig(), FitConfig(independent_q=True)):   # p = q (9 parameters) and q apart (10)
+        sh = sys.modules[__name__].fit_superellipsoid(pts, np.array([0.0, 0.0, 50.0]), cfg).shape
+        out += [sh.a_m, sh.b_m, sh.c_m, sh.p, sh.q, sh.r, *sh.center_m, sh.yaw_rad]
+    return np.array(out)
 
 
 _FAST = fastpath.kernel_family("fitting", "the shape fitter's residuals, exact Jacobian and trf solver",

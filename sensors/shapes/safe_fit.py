@@ -282,7 +282,7 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     exps = est.exponents.copy()
     cov = np.asarray(fit.covariance_data)
     std_log = np.sqrt(np.maximum(np.diag(cov)[3:6], 0.0))
-    std_exp = np.sqrt(np.maximum(np.diag(cov)[7:9], 0.0))
+    std_exp = np.sqrt(np.maximum(np.diag(cov)[[7, 9 if len(cov) > 9 else 7, 8]], 0.0))  # p, q, r
     view = np.mean(rays.origins[h], axis=0) - center
     if fit.round_section:
         # a round section has no yaw of its own: put its x axis along the view, and a = b share one std
@@ -310,7 +310,7 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     cen_std = np.sqrt(np.maximum(np.diag(rot.T @ cov[:3, :3] @ rot), 0.0))
     z = saf.coverage_sigmas
     lo_e, hi_e = cfg.exponent_bounds
-    safe_exps = np.minimum(exps + z * np.array([std_exp[0], std_exp[0], std_exp[1]]), hi_e)
+    safe_exps = np.minimum(exps + z * std_exp, hi_e)
     alt = fit.alternative
     if alt is not None and abs(fit.class_evidence) < saf.ambiguous_evidence:
         safe_exps = np.maximum(safe_exps, np.minimum(alt.exponents, hi_e))

@@ -17,7 +17,7 @@ __all__: list[str] = []  # the safe fit's internals (``safe_fit`` imports them b
 
 
 def _shape(center, yaw, sizes, exps) -> Superellipsoid:
-    return Superellipsoid(float(sizes[0]), float(sizes[1]), float(sizes[2]), float(exps[0]), float(exps[0]),
+    return Superellipsoid(float(sizes[0]), float(sizes[1]), float(sizes[2]), float(exps[0]), float(exps[1]),
                           float(exps[2]), center_m=tuple(float(v) for v in center), yaw_rad=float(yaw))
 
 

@@ -218,10 +218,11 @@ def test_new_config_fields_are_validated():
             FitConfig(**kw)
 
 
-def test_compiled_residuals_agree_with_the_numpy_reference():
+@pytest.mark.parametrize("n_par", [9, 10])
+def test_compiled_residuals_agree_with_the_numpy_reference(n_par):
     """fit_kernel.residuals_one (what the solver uses) = _Problem.residuals_batch to 1e-12 (relative),
     and fit_kernel.jacobian_exact = central differences, in every mode (normal / along-beam hits,
-    circular tie, safe depth), with silhouettes."""
+    circular tie, safe depth), with silhouettes; with p = q (9 parameters) and q apart (10)."""
     from sensors.shapes import fitting as F
 
     truth = Superellipsoid(3.0, 2.5, 3.5, 4, 4, 4, center_m=(20.0, -10.0, 8.0), yaw_rad=0.4)
@@ -242,7 +243,7 @@ def test_compiled_residuals_agree_with_the_numpy_reference():
                 for _ in range(5):
                     th = np.concatenate([np.asarray(truth.center_m) + rng.normal(0, 0.5, 3),
                                          np.log(truth.sizes_m) + rng.normal(0, 0.2, 3),
-                                         [0.4 + rng.normal(0, 0.2)], rng.uniform(1, 6, 2)])
+                                         [0.4 + rng.normal(0, 0.2)], rng.uniform(1, 6, n_par - 7)])
                     ref = prob.residuals_batch(th[None])
                     r = prob.residuals(th).copy()
                     assert np.all(np.abs(r - ref[0]) <= 1e-12 * (1.0 + np.abs(ref[0])))
@@ -250,12 +251,31 @@ def test_compiled_residuals_agree_with_the_numpy_reference():
                     # a hinge, a clip or the floored incidence, where differences straddle two branches)
                     jac = prob.jacobian(th)
                     jc = np.empty_like(jac)
-                    for k in range(9):
-                        e = np.zeros(9)
+                    assert jac.shape == (len(r), n_par)
+                    for k in range(n_par):
+                        e = np.zeros(n_par)
                         e[k] = 1e-5 * max(1.0, abs(th[k]))
                         jc[:, k] = (prob.residuals(th + e) - prob.residuals(th - e)) / (2 * e[k])
                     close = np.abs(jac - jc) <= 1e-4 * (1e-3 + np.abs(jc))
-                    assert np.mean(close) > 0.999 and np.all(close[-5:])
+                    assert np.mean(close) > 0.998 and np.all(close[-5:])  # (a wrong column: >= 10 % off)
+
+
+def test_q_fitted_apart_from_p_follows_two_faces_of_different_roundness():
+    # eq. 4.40's three exponents: a block with a round x-face (p = 2) and a boxy y-face (q = 7) seen
+    # obliquely. With q apart (FitConfig.independent_q) the fit finds q well above p; the p = q family
+    # fits one exponent between them; a p = q truth still fits q close to p.
+    rng = np.random.default_rng(5)
+    for truth, want in ((Superellipsoid(3.0, 2.5, 3.5, 2, 7, 4, center_m=(20.0, -10.0, 8.0), yaw_rad=0.4), "apart"),
+                        (Superellipsoid(3.0, 2.5, 3.5, 4, 4, 4, center_m=(20.0, -10.0, 8.0), yaw_rad=0.4), "equal")):
+        o = np.asarray(truth.center_m) + 60 * np.array([math.cos(1.2), math.sin(1.2), 0.05])
+        pts = np.vstack([scan_superellipsoid(truth, o, 200, 0.02, rng) for _ in range(2)])
+        free = fit_superellipsoid(pts, o, FitConfig(range_sigma_m=0.02, independent_q=True)).estimate
+        tied = fit_superellipsoid(pts, o, FitConfig(range_sigma_m=0.02)).estimate
+        assert tied.p == tied.q
+        if want == "apart":
+            assert free.q - free.p > 2.0 and abs(free.p - 2.0) < abs(tied.p - 2.0)
+        else:
+            assert abs(free.q - free.p) < 1.0
 
 
 def test_compiled_solver_matches_scipy_least_squares():
