@@ -81,10 +81,10 @@ class _Constraints:
                 return k
         return -1
 
-    def admits(self, center, yaw, sizes, exps, samples: int = 6, refine: int = 4, tol: float | None = None) -> bool:
-        """Whether no ray enters the one shape deeper than ``tol`` (default ``test_tol``) [m]: ``depth`` of
-        the same sampling <= tol, stopped at the first ray that enters too deep."""
-        tol = self.test_tol if tol is None else tol
+    def admits(self, center, yaw, sizes, exps, samples: int = 6, refine: int = 4) -> bool:
+        """Whether no ray enters the one shape deeper than ``test_tol`` [m]: ``depth`` of the same sampling
+        <= test_tol, stopped at the first ray that enters too deep."""
+        tol = self.test_tol
         c = np.ascontiguousarray(center, dtype=float)
         s, ex = np.ascontiguousarray(sizes, dtype=float), np.ascontiguousarray(exps, dtype=float)
         if len(self.o):
