@@ -6,7 +6,8 @@ intersect_rays for 1 000 beams, mesh(1 cm), the baseline reconstruction, a
 cold fit and a warm-started refit (200 + 200 returns at 60 m, sigma 0.07 m,
 box-like obstacle seen obliquely; as ``OnlineShapeFitter`` runs it, and from
 a bare ``init``), the safe fit of rays as cast (``fit_rays``, hits and misses
-of an azimuth/elevation grid, cold and warm over two scans), and clustering
+of an azimuth/elevation grid, cold and warm over two scans; warm also on a block whose faces differ in
+roundness, p = 2, q = 7, which the cold fit takes with q apart), and clustering
 of 2 000 returns. Then JSBSim's C172 in the same process (``experiments.jsbsim_reference``) and the
 warm refits scaled to the issues' 2-core machine by it (issue 19's line: fit_rays warm refit <= 20 ms there).
 """
@@ -86,6 +87,13 @@ def main(argv: list[str] | None = None) -> int:
     border0: dict = {}  # the first scan's silhouette, as OnlineRayFitter keeps it
     ray_first = fit_rays(origin, d1, r1, 200.0, cfg, saf, scan_ids=np.zeros(len(r1), int), silhouette_cache=border0)
     dd, rr, rid = np.vstack([d1, d2]), np.concatenate([r1, r2]), np.repeat([0, 1], [len(r1), len(r2)])
+    # the same block with a round x face and a boxy y face (p = 2, q = 7): its cold fit takes q apart (BIC)
+    s2 = Superellipsoid(3.0, 2.5, 3.5, 2, 7, 4, center_m=s.center_m, yaw_rad=0.4)
+    (e1, t1), (e2, t2) = (cast_beams(s2, origin, 200, 0.07, rng, "azel", 1.0) for _ in range(2))
+    border1: dict = {}
+    q_first = fit_rays(origin, e1, t1, 200.0, cfg, saf, scan_ids=np.zeros(len(t1), int), silhouette_cache=border1)
+    q_label = "q apart" if q_first.estimate.q != q_first.estimate.p else "p = q (BIC)"
+    ee, tt, tid = np.vstack([e1, e2]), np.concatenate([t1, t2]), np.repeat([0, 1], [len(t1), len(t2)])
     cloud = np.vstack([rng.normal(c, 1.0, (500, 3)) for c in rng.uniform(-200, 200, (4, 3))])
     rows = [
         ("gamma, 1e5 points", lambda: s.gamma(pts)),
@@ -107,6 +115,10 @@ def main(argv: list[str] | None = None) -> int:
             origin, dd, rr, 200.0, cfg, saf, init=ray_first.estimate, scan_ids=rid,
             hit_residual=None if ray_first.fit.safe_depth_used else cfg.polish_residual or None,
             silhouette_cache=dict(border0))),  # the new scan's silhouette is computed in each repetition
+        (f"fit_rays warm refit, p 2 q 7 block ({q_label})", lambda: fit_rays(
+            origin, ee, tt, 200.0, cfg, saf, init=q_first.estimate, scan_ids=tid,
+            hit_residual=None if q_first.fit.safe_depth_used else cfg.polish_residual or None,
+            silhouette_cache=dict(border1))),
         ("euclidean_clusters, 2000 returns", lambda: euclidean_clusters(cloud, 1.5)),
     ]
     print(f"{'operation':45s} {'median ms':>10s} {'p90 ms':>8s}   (CPU time, one thread)")

@@ -1,6 +1,7 @@
 """Safe superellipsoid fits on a broad obstacle distribution: ``fit_rays`` (hits and misses as cast).
 
-``python -m experiments.shape_safety --out DIR [--quick] [--seed N] [--independent-exponents] [--free-q]``
+``python -m experiments.shape_safety --out DIR [--quick] [--seed N] [--independent-exponents] [--free-q]
+[--exponent-family p=q]``
 
 The distribution (every figure of this study holds for it, and only for it):
 
@@ -18,7 +19,8 @@ The distribution (every figure of this study holds for it, and only for it):
   sigma = 0.07 or 0.2 m; the sensor's reach 200 m;
 - the fitter: ``fit_rays`` with the prior size limit of the class
   (``SafetyConfig.max_semi_axis_m`` = 5 m, the distribution's largest
-  semi-axis) and the defaults otherwise.
+  semi-axis) and the defaults otherwise (each cold fit chooses p = q or q
+  apart from p by BIC; ``--exponent-family p=q``: always p = q).
 
 Per trial: scan 1 -> cold fit (its safe shape and its estimate scored; the
 point-cloud fitter ``fit_superellipsoid`` with its defaults on the same hits
@@ -83,7 +85,8 @@ def random_obstacle(rng: np.random.Generator, independent_exponents: bool = Fals
 
 
 def run_trial(view: str, sigma_m: float, seed_seq: np.random.SeedSequence,
-              independent_exponents: bool = False, free_q: bool = False) -> dict[str, Any]:
+              independent_exponents: bool = False, free_q: bool = False,
+              exponent_family: str = "select") -> dict[str, Any]:
     rng = np.random.default_rng(seed_seq)
     truth = random_obstacle(rng, independent_exponents)
     k = int(rng.integers(0, 4))
@@ -97,7 +100,8 @@ def run_trial(view: str, sigma_m: float, seed_seq: np.random.SeedSequence,
     ratio = float(rng.choice([1.0, 2.0]))
     d1, r1 = cast_beams(truth, origin, N_HITS, sigma_m, rng, pattern, ratio)
     fitter = OnlineRayFitter(MAX_RANGE_M, FitConfig(range_sigma_m=sigma_m, independent_q=free_q),
-                             SafetyConfig(max_semi_axis_m=SIZE_RANGE_M[1]), seed=int(rng.integers(2**31)))
+                             SafetyConfig(max_semi_axis_m=SIZE_RANGE_M[1], exponent_family=exponent_family),
+                             seed=int(rng.integers(2**31)))
     f1 = fitter.add_scan(origin, d1, r1)
     s_safe = score_shapes(truth, f1.shape, SCORE_SAMPLES, rng.integers(2**31))
     s_est = score_shapes(truth, f1.estimate, SCORE_SAMPLES, rng.integers(2**31))
@@ -125,6 +129,7 @@ def run_trial(view: str, sigma_m: float, seed_seq: np.random.SeedSequence,
         "miss_penetration_m": float(np.max(pen)) if len(pen) else 0.0,
         "miss_penetration_sigmas": (float(np.max(pen)) if len(pen) else 0.0) / sigma_m,
         "axes": "/".join(a.status[0] for a in f1.axes), "round": f1.fit.round_section,
+        "q_apart": bool(f1.estimate.q != f1.estimate.p), "family_evidence": f1.fit.family_evidence,
         "time_cold_ms": 1e3 * f1.time_s, "time_warm_ms": 1e3 * f2.time_s,
         "warm_safe_coverage": score_shapes(truth, f2.shape, SCORE_SAMPLES, rng.integers(2**31)).coverage,
         "iou_mc_se": s_est.iou_se,
@@ -206,17 +211,18 @@ def _plot(out: Path, rows: list[dict[str, Any]]) -> str:
 
 
 def run(out_dir: str | Path, quick: bool = False, seed: int = 0, independent_exponents: bool = False,
-        free_q: bool = False) -> dict[str, Any]:
+        free_q: bool = False, exponent_family: str = "select") -> dict[str, Any]:
     """Run the study, write results.json, trials.csv, summary.csv, safety.png and report.md
-    (``independent_exponents``: ``random_obstacle``'s; ``free_q``: the ray fitter fits q apart from p,
-    ``FitConfig.independent_q``)."""
+    (``independent_exponents``: ``random_obstacle``'s; ``free_q``: the ray fitter always fits q apart from p,
+    ``FitConfig.independent_q``; ``exponent_family``: ``SafetyConfig.exponent_family``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     n_trials = 8 if quick else 100
     cells = [(v, s) for v in VIEWS for s in SIGMAS_M]
     rows: list[dict[str, Any]] = []
     for (view, sigma), child in zip(cells, np.random.SeedSequence(seed).spawn(len(cells))):
-        rows += [run_trial(view, sigma, ss, independent_exponents, free_q) for ss in child.spawn(n_trials)]
+        rows += [run_trial(view, sigma, ss, independent_exponents, free_q, exponent_family)
+                 for ss in child.spawn(n_trials)]
     cell_rows = [summarise([r for r in rows if r["view"] == v and r["sigma_m"] == s], view=v, sigma_m=s)
                  for v, s in cells]
     by_view = {v: summarise([r for r in rows if r["view"] == v], view=v, sigma_m="both") for v in VIEWS}
@@ -250,6 +256,7 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, independent_exp
                "time_cold_ms_median": float(np.median(cold)),
                "hits_per_scan_median": float(np.median([r["n_hits"] for r in rows])),
                "iou_monte_carlo_se_median": float(np.median([r["iou_mc_se"] for r in rows])),
+               "share_q_apart": {v: float(np.mean([r["q_apart"] for r in rows if r["view"] == v])) for v in VIEWS},
                "axis_status_counts": {s: sum(1 for r in rows if r["axes"] == s) for s in sorted({r["axes"] for r in rows})}}
     write_csv(out / "trials.csv", rows)
     write_csv(out / "summary.csv", cell_rows + list(by_view.values()) + by_depth + by_aspect)
@@ -258,8 +265,9 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, independent_exp
               "sigmas_m": SIGMAS_M, "views": VIEWS, "size_range_m": SIZE_RANGE_M, "exponent_range": EXP_RANGE,
               "elevation_deg": ELEVATION_DEG, "score_samples": SCORE_SAMPLES,
               "exponents": "p, q, r independent" if independent_exponents else "p = q",
-              "fitted_exponents": "p, q, r (independent_q)" if free_q else "p = q, r",
-              "safety": SafetyConfig(max_semi_axis_m=SIZE_RANGE_M[1]).__dict__}
+              "fitted_exponents": "p, q, r (independent_q)" if free_q else (
+                  "p = q or q apart, BIC per obstacle" if exponent_family == "select" else "p = q, r"),
+              "safety": SafetyConfig(max_semi_axis_m=SIZE_RANGE_M[1], exponent_family=exponent_family).__dict__}
     path = write_results(out, "shape_safety", inputs, figures, checks)
     rep = Report("Safe superellipsoid fits on a broad obstacle distribution")
     rep.paragraph(__doc__.split("\n\n", 1)[1])
@@ -275,7 +283,9 @@ def run(out_dir: str | Path, quick: bool = False, seed: int = 0, independent_exp
     rep.table(by_depth, ["view", "depth_to_width"] + cols[2:], caption="Frontal fits by true depth / width")
     rep.table(by_aspect, ["view", "aspect"] + cols[2:], caption="All fits by horizontal aspect")
     rep.paragraph(f"Fit CPU time: warm refit median {figures['time_warm_ms_median']:.1f} ms (p90 "
-                  f"{figures['time_warm_ms_p90']:.1f}), cold median {figures['time_cold_ms_median']:.1f} ms.")
+                  f"{figures['time_warm_ms_p90']:.1f}), cold median {figures['time_cold_ms_median']:.1f} ms. "
+                  "Share of cold estimates with q apart from p: "
+                  + ", ".join(f"{v} {x:.2f}" for v, x in figures["share_q_apart"].items()) + ".")
     rep.image(img, "coverage, volume ratio and IoU")
     rep.checks(checks)
     rep.write(out)
@@ -287,11 +297,13 @@ def main(argv: list[str] | None = None) -> int:
                       quick="8 trials per cell instead of 100")
     ap.add_argument("--free-q", action="store_true",
                     help="the ray fitter fits q apart from p (FitConfig.independent_q: 10 parameters)")
+    ap.add_argument("--exponent-family", choices=("select", "p=q"), default="select",
+                    help="the ray fitter's cold fits: p = q or q apart chosen by BIC (default), or always p = q")
     ap.add_argument("--independent-exponents", action="store_true",
                     help="draw p, q and r each uniform in [1, 8] (eq. 4.40's three; the fitter's family is p = q)")
     args = ap.parse_args(argv)
     return finish(run(args.out, quick=args.quick, seed=args.seed, independent_exponents=args.independent_exponents,
-                      free_q=args.free_q),
+                      free_q=args.free_q, exponent_family=args.exponent_family),
                   args.out)
 
 

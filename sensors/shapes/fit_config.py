@@ -105,3 +105,4 @@ class FitResult:
     alternative: Superellipsoid | None = None  # the best fit of the class not selected (cold fits)
     covariance_data: object = None  # (9, 9) data-only Gauss-Newton covariance of theta (estimate_only fits)
     depth_unobserved: bool = False  # the depth test (depth_std_m) found the depth loose (set on every path)
+    family_evidence: float = float("nan")  # cost(p = q) - cost(q apart) - ln(N) / 2: > 0 favours q apart (fit_rays)

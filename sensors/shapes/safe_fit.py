@@ -22,6 +22,8 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    (``FitConfig.hit_residual``, along-beam polish only for an observed
    depth) finds the depth loose: that fit is then kept (the along-beam
    solve alone can make a loose depth look observed).
+1b. **Exponent family**: p = q, or q apart from p where the BIC says the data pay for it
+   (``sensors.shapes.safe_family``, ``SafetyConfig.exponent_family``).
 2. **Observability** per semi-axis (a, b, c of the fit's frame): the
    data-only Gauss-Newton standard deviation of its log (priors and the
    circular tie removed, exponents free, ``FitResult.covariance_data``).
@@ -121,6 +123,8 @@ from sensors.shapes.fit_config import FitConfig, FitResult
 from sensors.shapes.fitting import fit_superellipsoid
 from sensors.shapes.rays import RaySet, border_silhouette
 from sensors.shapes.safe_band import widen_band
+from sensors.shapes.safe_config import SafetyConfig
+from sensors.shapes.safe_family import select_family
 from sensors.shapes.safe_observe import _across, _closed_sides, _curved_along
 from sensors.shapes.safe_steps import (
     _DENSE,
@@ -145,50 +149,6 @@ from uavsim.world.superellipsoid import Superellipsoid, superellipsoid_volume
 __all__ = ["SafetyConfig", "AxisBound", "SafeFit", "fit_rays", "OnlineRayFitter"]
 
 AXIS_STATUS = ("observed", "bounded", "unbounded")
-
-
-@dataclass(frozen=True)
-class SafetyConfig:
-    """How the safe shape is built from the estimate (see the module docstring)."""
-
-    coverage_sigmas: float = 2.0
-    observed_rel_std: float = 0.1
-    max_semi_axis_m: float | None = None  # prior size limit of the obstacle class (None: no prior)
-    miss_tolerance_sigmas: float = 3.0
-    ambiguous_evidence: float = 10.0
-    growth_iterations: int = 16  # steps of the size ladder of an unobserved axis
-    gap_fraction: float = 0.5  # margin floor: this fraction of the median silhouette gap [m]
-    view_align_max_deg: float = 20.0  # a hidden horizontal axis is also tried along the view within this
-    min_sin_gap: float = 0.2  # a gap's projection on an axis along the rays: gap / max(sin angle, this)
-    extra_cold_starts: int = 0  # more free-class starts of a cold estimate (fit_superellipsoid extra_starts)
-    silhouette_correlation: float | None = 1.0  # rho of one side's silhouette rays (step 1; None: floored, independent)
-    cold_hit_residual: str | None = "beam"  # hit residual of a cold estimate (None: FitConfig.hit_residual)
-
-    def __post_init__(self) -> None:
-        def bad(name, value, what):
-            raise ValueError(f"SafetyConfig.{name} = {value!r}: must be {what}")
-
-        for name in ("coverage_sigmas", "miss_tolerance_sigmas", "ambiguous_evidence", "gap_fraction",
-                     "view_align_max_deg"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                bad(name, v, "a finite number >= 0")
-        if not (math.isfinite(self.min_sin_gap) and 0 < self.min_sin_gap <= 1):
-            bad("min_sin_gap", self.min_sin_gap, "a number in (0, 1]")
-        if not (math.isfinite(self.observed_rel_std) and self.observed_rel_std > 0):
-            bad("observed_rel_std", self.observed_rel_std, "a finite number > 0 (std of a log size)")
-        m = self.max_semi_axis_m
-        if m is not None and not (math.isfinite(m) and m > 0):
-            bad("max_semi_axis_m", m, "None or a finite size > 0 (m)")
-        if self.cold_hit_residual not in (None, "normal", "beam"):
-            bad("cold_hit_residual", self.cold_hit_residual, "None, 'normal' or 'beam'")
-        rho = self.silhouette_correlation
-        if rho is not None and not (math.isfinite(rho) and 0 <= rho <= 1):
-            bad("silhouette_correlation", rho, "None or a correlation in [0, 1]")
-        if not (isinstance(self.extra_cold_starts, int) and 0 <= self.extra_cold_starts <= 3):
-            bad("extra_cold_starts", self.extra_cold_starts, "an integer in 0..3")
-        if not (isinstance(self.growth_iterations, int) and self.growth_iterations >= 1):
-            bad("growth_iterations", self.growth_iterations, "an integer >= 1")
 
 
 @dataclass(frozen=True)
@@ -236,6 +196,8 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     t0 = time.process_time()
     cfg = config or FitConfig()
     saf = safety or SafetyConfig()
+    if init is not None and init.q != init.p and not cfg.independent_q:
+        cfg = dataclasses.replace(cfg, independent_q=True)   # a warm refit keeps its family (step 1b)
     rays = RaySet.build(origins, directions, ranges, max_range_m, scan_ids)
     h = rays.hit
     if int(np.sum(h)) < 5:
@@ -276,6 +238,9 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
             fit = dataclasses.replace(refit, alternative=est, class_evidence=-fit.class_evidence,
                                       nfev=fit.nfev + refit.nfev)
             est = fit.estimate
+    if (init is None and saf.exponent_family == "select" and not cfg.independent_q and not fit.round_section):
+        fit = select_family(fit, cons, hits, rays.origins[h], cfg, kw)
+        est = fit.estimate
     center = np.array(est.center_m)
     yaw = est.yaw_rad
     sizes = est.sizes_m.copy()

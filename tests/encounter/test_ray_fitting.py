@@ -256,6 +256,16 @@ def test_a_moving_track_keeps_the_aircraft_prior_and_bad_priors_are_named():
     e["shape_fitting"].update(max_semi_axis_stationary_m=60.0, stationary_speed_mps=2.0)
     a, b = seed_sequence(s), seed_sequence(scenario_from_dict(e))
     assert (a.entropy, a.spawn_key) == (b.entropy, b.spawn_key)
+    # the exponent family: "select" by default (out of the hash), "p=q" hashed, anything else named
+    e["shape_fitting"].update(exponent_family="select")
+    c = seed_sequence(scenario_from_dict(e))
+    assert (a.entropy, a.spawn_key) == (c.entropy, c.spawn_key)
+    e["shape_fitting"].update(exponent_family="p=q")
+    assert seed_sequence(scenario_from_dict(e)).spawn_key != a.spawn_key
+    assert RayFitting(scenario_from_dict(e).shape_fitting, [], [], seed=0).safety.exponent_family == "p=q"
+    e["shape_fitting"].update(exponent_family="free")
+    with pytest.raises(ScenarioError, match=r"shape_fitting\.exponent_family = 'free'"):
+        scenario_from_dict(e)
     # a tower seen by a track moving at 10 m/s: the aircraft prior (the rays moved with that velocity)
     lidar = Lidar(preset("lw20c_lidar_thesis", noise=False))
     rf = RayFitting(sf, [lidar], [], seed=0)

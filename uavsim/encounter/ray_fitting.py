@@ -208,8 +208,9 @@ class RayFitting:
         self.max_range_m = min((float(s.config.max_range_m) for s in beams), default=1.0)
         sigma = max((float(s.config.sigma_range_m) for s in beams), default=0.1)
         self.config = FitConfig(range_sigma_m=sigma, max_points=sf.max_points, max_nfev=sf.max_nfev)
-        self.safety = SafetyConfig(max_semi_axis_m=sf.max_semi_axis_m)   # the aircraft class's prior
-        self.safety_stationary = SafetyConfig(max_semi_axis_m=sf.max_semi_axis_stationary_m)
+        fam = sf.exponent_family
+        self.safety = SafetyConfig(max_semi_axis_m=sf.max_semi_axis_m, exponent_family=fam)   # the aircraft class's prior
+        self.safety_stationary = SafetyConfig(max_semi_axis_m=sf.max_semi_axis_stationary_m, exponent_family=fam)
         self.seed = int(seed)
         self.hits, self.misses = _Buffer(), _Buffer()
         self._raw_misses: list[tuple] = []   # (sensor id or ids, t (n,), origins (n, 3), directions (n, 3)) as given

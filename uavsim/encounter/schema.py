@@ -257,6 +257,7 @@ class TrackingConfig(_Model):
 
 
 FITTERS = ("points", "rays")
+EXPONENT_FAMILIES = ("select", "p=q")
 
 
 class ShapeFittingConfig(_Model):
@@ -291,6 +292,11 @@ class ShapeFittingConfig(_Model):
     ceiling of small-UAS operations, so a structure reaching through the
     whole flight band is held), a faster one an aircraft
     (``max_semi_axis_m``, default 5 m: a 10 m span).
+
+    ``exponent_family`` (``"rays"`` only): ``"select"`` (the default) lets
+    each cold fit take eq. 4.40's q apart from p where the BIC says the data
+    pay for it, ``"p=q"`` keeps the horizontally symmetric family
+    (``sensors.shapes.safe_fit``, step 1b).
     """
 
     enabled: Bool = F(True)
@@ -307,6 +313,8 @@ class ShapeFittingConfig(_Model):
     max_semi_axis_m: Num = F(5.0, lo=0.0, hi=500.0, lo_open=True, added="0.3")  # "rays" only: size prior
     max_semi_axis_stationary_m: Num = F(60.0, lo=0.0, hi=500.0, lo_open=True, added="0.3")  # of a stationary track
     stationary_speed_mps: Num = F(2.0, lo=0.0, hi=100.0, added="0.3")  # a track this slow is a structure
+    # "rays" only: a cold fit's exponent family, p = q or q apart chosen by BIC (SafetyConfig.exponent_family)
+    exponent_family: Literal[EXPONENT_FAMILIES] = F("select", added="0.3")
 
 
 PLANNER_KINDS = ("potential_field", "predictive", "velocity_obstacle", "none")

@@ -233,6 +233,48 @@ def test_new_safety_settings_name_the_field_on_bad_input():
         SafetyConfig(silhouette_correlation=1.5)
     with pytest.raises(ValueError, match="SafetyConfig.cold_hit_residual"):
         SafetyConfig(cold_hit_residual="along")
+    with pytest.raises(ValueError, match="SafetyConfig.exponent_family = 'q'"):
+        SafetyConfig(exponent_family="q")
+
+
+def _two_faces(p, q, seed):
+    """An oblique view (45 deg off both faces, 3 deg above) of a 3 x 2.5 x 3.5 m block, the ~200-hit az/el grid."""
+    truth = Superellipsoid(3.0, 2.5, 3.5, p, q, 4.0, center_m=(20.0, -10.0, 100.0), yaw_rad=0.4)
+    origin = np.asarray(truth.center_m) + 60.0 * np.array([math.cos(1.2), math.sin(1.2), 0.05])
+    d, r = cast_beams(truth, origin, 200, 0.07, np.random.default_rng(seed), "azel", 1.0)
+    return truth, origin, d, r
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_exponent_family_is_chosen_by_bic_and_kept_by_the_warm_refit(seed):
+    # eq. 4.40's q is fitted apart from p only where the data pay for it: a block with a round x face
+    # (p = 2) and a boxy y face (q = 7) takes q apart, a p = q = 4 block keeps p = q. The evidence is
+    # the cost drop minus ln(N) / 2 (BIC, one parameter), on the same rows as the p = q fit.
+    cfg, saf = FitConfig(range_sigma_m=0.07), SafetyConfig(max_semi_axis_m=5.0)
+    for (p, q), apart in (((2.0, 7.0), True), ((4.0, 4.0), False)):
+        truth, origin, d, r = _two_faces(p, q, seed)
+        tied = fit_rays(origin, d, r, 200.0, cfg, SafetyConfig(max_semi_axis_m=5.0, exponent_family="p=q"), seed=3)
+        chosen = fit_rays(origin, d, r, 200.0, cfg, saf, seed=3)
+        assert (chosen.estimate.q != chosen.estimate.p) == apart
+        assert tied.estimate.q == tied.estimate.p and math.isnan(tied.fit.family_evidence)
+        drop = tied.fit.cost - (chosen.fit.cost if apart else tied.fit.cost)
+        if apart:
+            assert chosen.fit.family_evidence == pytest.approx(drop - 0.5 * math.log(chosen.fit.n_points), abs=1e-9)
+            assert abs(chosen.estimate.q - chosen.estimate.p) > 2.0   # (or the same block turned 90 deg: p, q swapped)
+            assert len(chosen.fit.covariance_data) == 10   # the margins use q's own std
+            iou = [score_shapes(truth, f.estimate, 20000, 0).iou for f in (tied, chosen)]
+            assert iou[1] > iou[0]
+        else:
+            assert chosen.fit.family_evidence <= 0.0 and chosen.estimate == tied.estimate
+        # the warm refit keeps the family the cold fit chose
+        online = OnlineRayFitter(200.0, cfg, saf, seed=3)
+        online.add_scan(origin, d, r)
+        d2, r2 = cast_beams(truth, origin, 200, 0.07, np.random.default_rng(seed + 10), "azel", 1.0)
+        warm = online.add_scan(origin, d2, r2)
+        assert (warm.estimate.q != warm.estimate.p) == apart
+        assert ray_penetration_m(warm.shape.center_m, warm.shape.yaw_rad, warm.shape.sizes_m, warm.shape.exponents,
+                                 np.broadcast_to(origin, d2[~np.isfinite(r2)].shape), d2[~np.isfinite(r2)],
+                                 np.full(int(np.sum(~np.isfinite(r2))), 200.0)).max() <= 3.0 * 0.07 + 1e-9
 
 
 def test_silhouette_rows_give_one_edge_the_information_of_one_gap():
