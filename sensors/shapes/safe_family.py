@@ -3,13 +3,14 @@ from p (thesis eq. 4.40's three exponents), chosen by BIC.
 
 With ``SafetyConfig.exponent_family = "select"`` (the default) a cold fit of
 the free class is refitted with q apart from p (a block with a round face
-and a boxy one), started from the p = q fit, with the same rows and hit residual, and kept if it lowers
-the cost by more than the BIC penalty of its extra parameter, ln(N) / 2
-(``FitResult.family_evidence``), and no miss enters it deeper than the
-tolerance or the p = q one. A warm refit keeps the family its ``init``
-has (q != p: q apart). Oblique estimate IoU median at sigma 0.07 m
-(shape_safety, seed 0): p = q draws 0.956 either way; p, q, r drawn apart
-0.943 (p = q) -> 0.954 (README).
+and a boxy one), started from the p = q fit, with the same rows and hit
+residual, and kept if it lowers the cost by more than the BIC penalty of
+its extra parameter, ln(N) / 2 (N the hits fitted, at most
+``FitConfig.max_points``; ``FitResult.family_evidence``), and no miss
+enters it deeper than the tolerance or the p = q one. A warm refit keeps
+the family its ``init`` has (q != p: q apart). Oblique estimate IoU median
+at sigma 0.07 m (shape_safety, seed 0): p = q draws 0.956 either way; p,
+q, r drawn apart 0.943 (p = q) -> 0.954 (README).
 """
 
 from __future__ import annotations
@@ -32,7 +33,13 @@ def select_family(fit: FitResult, cons: _Constraints, hits: np.ndarray, hit_orig
                    kw: dict) -> FitResult:
     """Step 1b: the p = q estimate refitted with q apart from p (eq. 4.40's three exponents), started from it
     with the same rows and hit residual; kept if it lowers the cost by more than the BIC penalty of its one
-    extra parameter, ln(N) / 2 (N hits), and no miss enters it deeper than the tolerance or the p = q one."""
+    extra parameter, ln(N) / 2 (N the hits fitted), and no miss enters it deeper than the tolerance or the
+    p = q one."""
+    e = fit.estimate
+    if e.p <= cfg.exponent_bounds[0] + 1e-6 and abs(math.log(e.a_m / e.b_m)) < 0.02:
+        # a warm start this round would be refitted as the round class (fit_superellipsoid's test of its init),
+        # which cannot lower the cost: q apart is not tried
+        return fit
     cfg_q = dataclasses.replace(cfg, independent_q=True,
                                 polish_residual=cfg.polish_residual if fit.hit_residual == "beam" else "")
     q = fit_superellipsoid(hits, hit_origins, cfg_q, **{**kw, "init": fit.estimate, "extra_starts": 0},

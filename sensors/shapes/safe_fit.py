@@ -137,6 +137,7 @@ from sensors.shapes.safe_steps import (
     _hold_own_hits,
     _margins,
     _own_hits_held,
+    _quarter_turned,
     _seen_from_inside,
     _shape,
     _silhouette_rows,
@@ -196,7 +197,7 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     t0 = time.process_time()
     cfg = config or FitConfig()
     saf = safety or SafetyConfig()
-    if init is not None and init.q != init.p and not cfg.independent_q:
+    if init is not None and init.q != init.p and not cfg.independent_q and saf.exponent_family == "select":
         cfg = dataclasses.replace(cfg, independent_q=True)   # a warm refit keeps its family (step 1b)
     rays = RaySet.build(origins, directions, ranges, max_range_m, scan_ids)
     h = rays.hit
@@ -313,6 +314,8 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
             # disc): the safe shape is built on the box of the hits instead (module docstring, step 6)
             fb = _hits_box(cons, hits, center, yaw, exps, view, lo_e)
             if fb is not None:
+                if _quarter_turned(fb[1], yaw):
+                    safe_exps = safe_exps[[1, 0, 2]]   # p and q go with their faces (q apart; p = q: the same)
                 center, yaw, sizes, exps = fb
                 safe_exps = np.maximum(safe_exps, exps) if np.all(safe_exps >= exps) else exps.copy()
                 c_, s_ = math.cos(yaw), math.sin(yaw)

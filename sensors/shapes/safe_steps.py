@@ -247,10 +247,15 @@ def _axis_gaps(sil, center, yaw, sizes) -> np.ndarray:
     return out
 
 
+def _quarter_turned(yaw_a: float, yaw_b: float) -> bool:
+    """Whether yaw_a lies nearer yaw_b + 90 deg than yaw_b (mod 180 deg): each one's x axis is the other's y."""
+    return abs((yaw_a - yaw_b + 0.5 * math.pi) % math.pi - 0.5 * math.pi) > 0.25 * math.pi
+
+
 def _hits_box(cons, points, center, yaw, exps, view, lo_e):
     """The box of the hits as a base no ray enters (the estimate is entered and no shrink clears it):
     in the estimate's yaw, the hits' principal horizontal axis and the line of sight, with the estimate's
-    and rounder exponents, shrunk up to 0.6 x; the first no ray enters deeper than the tolerance ->
+    and rounder exponents (p and q swapped in a yaw turned by about 90 deg), shrunk up to 0.6 x; the first no ray enters deeper than the tolerance ->
     (centre, yaw, sizes, exponents) or None."""
     xy = points[:, :2] - points[:, :2].mean(axis=0)
     w, v = np.linalg.eigh(xy.T @ xy)
@@ -263,7 +268,10 @@ def _hits_box(cons, points, center, yaw, exps, view, lo_e):
         rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
         mid = center + rot @ (0.5 * (lo_ + hi_))
         half = np.maximum(0.5 * (hi_ - lo_), 0.05)
-        for ve in (exps, 0.5 * (exps + lo_e)):
+        # a yaw turned by about 90 deg from the estimate's puts its x face where the estimate's y face was:
+        # p and q (eq. 4.40's x and y exponents) go with their faces
+        e0 = np.array([exps[1], exps[0], exps[2]], float) if _quarter_turned(vy, yaw) else np.asarray(exps, float)
+        for ve in (e0, 0.5 * (e0 + lo_e)):
             for f in (1.0, 0.9, 0.8, 0.7, 0.6):
                 cands.append((mid, vy, half * f, np.array(ve, float)))
     for vy in yaws:

@@ -237,6 +237,31 @@ def test_new_safety_settings_name_the_field_on_bad_input():
         SafetyConfig(exponent_family="q")
 
 
+def test_a_q_apart_fit_a_miss_enters_deeper_is_not_chosen_whatever_its_evidence(monkeypatch):
+    # the family choice may not make an estimate less safe: with every q-apart shape reported as entered by
+    # a miss (10 tolerances deep), the p = q fit is kept although the BIC favours q apart
+    import sensors.shapes.safe_family as fam
+
+    truth, origin, d, r = _two_faces(2.0, 7.0, 0)
+    cfg, saf = FitConfig(range_sigma_m=0.07), SafetyConfig(max_semi_axis_m=5.0)
+    free = fit_rays(origin, d, r, 200.0, cfg, saf, seed=3)
+    assert free.estimate.q != free.estimate.p
+    real = fam._entry
+    monkeypatch.setattr(fam, "_entry", lambda cons, sh: 10.0 * cons.tol if sh.q != sh.p else real(cons, sh))
+    kept = fit_rays(origin, d, r, 200.0, cfg, saf, seed=3)
+    tied = fit_rays(origin, d, r, 200.0, cfg, SafetyConfig(max_semi_axis_m=5.0, exponent_family="p=q"), seed=3)
+    assert kept.fit.family_evidence == free.fit.family_evidence > 0.0
+    assert kept.estimate == tied.estimate and kept.shape == tied.shape
+
+
+def test_quarter_turned_yaws_swap_the_faces_and_half_turns_do_not():
+    from sensors.shapes.safe_steps import _quarter_turned
+
+    for a, b, want in ((0.0, 0.0, False), (math.pi / 2, 0.0, True), (math.pi, 0.0, False), (0.3 + math.pi / 2, 0.3, True),
+                       (-math.pi / 2 + 0.1, 0.0, True), (math.pi / 4 - 0.01, 0.0, False), (3.0, -0.1, False)):
+        assert _quarter_turned(a, b) == want and _quarter_turned(b, a) == want
+
+
 def _two_faces(p, q, seed):
     """An oblique view (45 deg off both faces, 3 deg above) of a 3 x 2.5 x 3.5 m block, the ~200-hit az/el grid."""
     truth = Superellipsoid(3.0, 2.5, 3.5, p, q, 4.0, center_m=(20.0, -10.0, 100.0), yaw_rad=0.4)
@@ -261,7 +286,11 @@ def test_exponent_family_is_chosen_by_bic_and_kept_by_the_warm_refit(seed):
         if apart:
             assert chosen.fit.family_evidence == pytest.approx(drop - 0.5 * math.log(chosen.fit.n_points), abs=1e-9)
             assert abs(chosen.estimate.q - chosen.estimate.p) > 2.0   # (or the same block turned 90 deg: p, q swapped)
-            assert len(chosen.fit.covariance_data) == 10   # the margins use q's own std
+            assert chosen.fit.cost <= tied.fit.cost   # nested models, started from the p = q fit
+            cov = chosen.fit.covariance_data
+            assert len(cov) == 10   # the margins use q's own std (index 9), p's (7) and r's (8)
+            for k, e_est, e_safe in ((7, chosen.estimate.p, chosen.shape.p), (9, chosen.estimate.q, chosen.shape.q)):
+                assert e_safe >= min(e_est + 2.0 * math.sqrt(cov[k, k]), 10.0) - 1e-9
             iou = [score_shapes(truth, f.estimate, 20000, 0).iou for f in (tied, chosen)]
             assert iou[1] > iou[0]
         else:
