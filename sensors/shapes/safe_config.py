@@ -10,7 +10,7 @@ __all__ = ["SafetyConfig"]
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    """How the safe shape is built from the estimate (see the module docstring)."""
+    """How the safe shape is built from the estimate (each step: ``sensors.shapes.safe_fit``'s docstring)."""
 
     coverage_sigmas: float = 2.0
     observed_rel_std: float = 0.1

@@ -239,7 +239,7 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
             fit = dataclasses.replace(refit, alternative=est, class_evidence=-fit.class_evidence,
                                       nfev=fit.nfev + refit.nfev)
             est = fit.estimate
-    if (init is None and saf.exponent_family == "select" and not cfg.independent_q and not fit.round_section):
+    if init is None and saf.exponent_family == "select" and not cfg.independent_q and not fit.round_section:
         fit = select_family(fit, cons, hits, rays.origins[h], cfg, kw)
         est = fit.estimate
     center = np.array(est.center_m)
