@@ -21,7 +21,7 @@ class SafetyConfig:
     gap_fraction: float = 0.5  # margin floor: this fraction of the median silhouette gap [m]
     view_align_max_deg: float = 20.0  # a hidden horizontal axis is also tried along the view within this
     min_sin_gap: float = 0.2  # a gap's projection on an axis along the rays: gap / max(sin angle, this)
-    extra_cold_starts: int = 0  # more free-class starts of a cold estimate (fit_superellipsoid extra_starts)
+    extra_cold_starts: int = 3  # more free-class starts of a cold estimate (fit_superellipsoid extra_starts)
     silhouette_correlation: float | None = 1.0  # rho of one side's silhouette rays (step 1; None: floored, independent)
     exponent_family: str = "select"  # cold fits: "select" p = q or q apart by BIC (step 1b), or always "p=q"
     cold_hit_residual: str | None = "beam"  # hit residual of a cold estimate (None: FitConfig.hit_residual)

@@ -21,7 +21,10 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    std sigma at any incidence) unless the fitter's own pipeline
    (``FitConfig.hit_residual``, along-beam polish only for an observed
    depth) finds the depth loose: that fit is then kept (the along-beam
-   solve alone can make a loose depth look observed).
+   solve alone can make a loose depth look observed). The free class is
+   started four times (``extra_cold_starts`` = 3: the start box, turned
+   45 deg, rounder and boxier exponents), the lowest cost kept: one start
+   settled in a worse minimum often enough to cost the sigma-0.2 median IoU.
 1b. **Exponent family**: p = q, or q apart from p where the BIC says the data pay for it
    (``sensors.shapes.safe_family``, ``SafetyConfig.exponent_family``).
 2. **Observability** per semi-axis (a, b, c of the fit's frame): the
@@ -76,7 +79,11 @@ hold the obstacle, with each axis stated observed / bounded / unbounded (thesis 
    or *unbounded* (no limit but the size bound). The observed axes' margins
    a kept variant lacks are then tried again on it (as in step 3). A hidden
    vertical the hits span end to end (a band), stopped by misses on one side,
-   grows on the other alone, boxy along it (``safe_steps._one_side``).
+   grows on the other alone, boxy along it (``safe_steps._one_side``). Hits
+   reaching one end of a vertical alone show that end (kept in place) only
+   to a sensor beyond it: from between the ends they lie on a side face and
+   nothing says where the obstacle ends, so it grows both ways (one way
+   left a plate cut by a pitching scan 0.74 covered).
 8. **A band** (``safe_band``): with the vertical hidden, the largest ball
    through the hits that free space accepts (it holds every smaller ball
    through the band on its side) replaces a smaller shape.
@@ -335,6 +342,7 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
     # face, its yaw's uncertainty), where free space lets it
     yaw_std = math.sqrt(max(float(cov[6, 6]), 0.0)) if not fit.round_section else 0.0
     front = z * sigma + math.tan(min(z * yaw_std, 0.2)) * float(np.max(sizes[:2]))
+    sensor_z = (float(np.min(rays.origins[h, 2])), float(np.max(rays.origins[h, 2])))
     n_grown = 0  # hidden axes grown so far (the bare-estimate variant is tried for the first one only:
     # for a later one it would drop the earlier one's growth)
     for i in range(3):
@@ -360,7 +368,7 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
         # seen face (in each yaw tried): the share of those surface points held ranks the variants,
         # then the volume
         wanted = [base_surface] + [_surface(*_grow_hidden(None, hits, est_center, vy, sizes, exps, i, cap, 0,
-                                                          front=front)[:3], vy) for vy in yaws]
+                                                          front=front, sensor_z=sensor_z)[:3], vy) for vy in yaws]
         wanted = np.vstack(wanted)
         best = None
         tried = []
@@ -372,7 +380,7 @@ def fit_rays(origins, directions, ranges, max_range_m: float, config: FitConfig 
             tried.append((vc, vs, ve, vy))
         for vc, vs, ve, vy in tried:
             got = _grow_hidden(cons, hits, vc, vy, vs, ve, i, cap, saf.growth_iterations, front=front,
-                               box_exp=hi_e, sigma_m=sigma, own_min=OWN_HITS_MIN)
+                               box_exp=hi_e, sigma_m=sigma, own_min=OWN_HITS_MIN, sensor_z=sensor_z)
             held = float(np.mean(_shape(got[0], got[4], got[1], got[2]).gamma(wanted) <= 1.0 + 1e-6))
             # a variant free space rejects even at its smallest rung ranks last
             rank = (got[5], round(held, 2), superellipsoid_volume(*got[1], got[2][0], got[2][1], got[2][2]))

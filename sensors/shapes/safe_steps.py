@@ -295,19 +295,26 @@ def _turned_sizes(surface, center, yaw, sizes, base_sizes, i) -> np.ndarray:
 
 
 def _grow_hidden(cons, points, center, yaw, sizes, exps, i, cap, steps, front=0.0, box_exp=None, sigma_m=0.0,
-                 own_min=0.9):
+                 own_min=0.9, sensor_z=None):
     """Grow axis ``i`` on the side(s) the hits do not reach (the seen face stays, or moves ``front`` [m]
     towards the sensor: its own margin) along a geometric ladder from ``cap`` down to its size; the
     largest rung no ray enters too deep (``cons`` None: the shape at the cap); with ``front`` > 0 and
     the cap not reached, the ladder without it too, the deeper kept. Hits on both ends of the axis: grown
     symmetric, then (the vertical, ``box_exp`` given, the cap not reached) further on one side (``_one_side``).
+    Where the hits reach one end of the vertical alone, that end counts as seen only from a sensor beyond it
+    (``sensor_z``: the lowest and highest origin z [m]); from between the ends the hits near it lie on a
+    side face, not on the end, and the vertical grows symmetric.
     Returns (centre, sizes, exponents, reached the cap, yaw, some rung let no ray in)."""
     c_, s_ = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
     loc = (points - center) @ rot
     half = 0.5 * sizes[i]
     seen = np.array([np.max(loc[:, i]) >= sizes[i] - half, np.min(loc[:, i]) <= -sizes[i] + half])
-    side = (1.0 if not seen[0] else -1.0) if not np.all(seen) else 0.0  # 0: both sides, symmetric
+    if i == 2 and sensor_z is not None and int(np.sum(seen)) == 1:
+        seen &= np.array([sensor_z[1] > center[2] + sizes[2], sensor_z[0] < center[2] - sizes[2]])
+    # 0: symmetric, both ends seen (hits on both) or neither (a band of hits inside a taller estimate: its
+    # centre is as loose as its size, and growing one end alone left the other short)
+    side = 0.0 if seen[0] == seen[1] else (1.0 if not seen[0] else -1.0)
 
     def trial(new, fr):  # size new (+ half the front move, within the cap), the near face moved by fr
         s2 = sizes.copy()

@@ -219,9 +219,10 @@ def test_a_structure_gets_the_structures_size_prior():
     """A 6 x 6 x 120 m tower (the standard scenario's) cut by a level lidar scan at 100 m: the scan cannot
     bound its height, so only the class prior can. A stationary track takes the structures' prior
     (``max_semi_axis_stationary_m``, 60 m): the planner's sphere holds the tower from 15 m below to 15 m above
-    the scan plane (and the whole tower; its radius is 140 m: a sphere is what the planner takes). With the
+    the scan plane (and the whole tower; its radius is 142 m: a sphere is what the planner takes). With the
     aircraft prior for it (5 m, what every track had before), it cannot. (The safe shape itself grows the
-    height upwards only and holds half of that band: the fitter's one-sided growth, see the notes of issue 19.)"""
+    height symmetric about the scan, +-60 m: from the scan's height no ray shows where the tower ends; the
+    sphere holds the shape wherever along the height it would still hold the hits, ``planner_sphere``.)"""
     lidar = Lidar(preset("lw20c_lidar_thesis", noise=False))
     lo, hi = np.array([-3.0, 47.0, 0.0]), np.array([3.0, 53.0, 120.0])
     band = np.random.default_rng(1).uniform(lo, hi, (20000, 3))
@@ -237,7 +238,7 @@ def test_a_structure_gets_the_structures_size_prior():
                              for p in (band, whole)) + (fit.prior_class,)
         assert fit.safe.axes[2].source == "prior"                                  # the height: the prior's
     assert share[60.0][0] == 1.0 and share[60.0][1] >= 0.95 and share[60.0][2] == "stationary"
-    assert share[5.0][0] < 0.9   # measured 0.65 (the sphere already mirrored across the scan plane, item below)
+    assert share[5.0][0] < 0.9   # measured 0.78 (the sphere already holds every placement through the scan plane, item below)
 
 
 def test_a_moving_track_keeps_the_aircraft_prior_and_bad_priors_are_named():
@@ -425,6 +426,31 @@ def test_enclosing_sphere_closed_form():
     assert np.allclose(c, 0.0) and r == 5.0
     c, r = enclosing_sphere(np.zeros(3), 1.0, np.array([0.0, 3.0, 0.0]), 10.0)
     assert np.allclose(c, [0.0, 3.0, 0.0]) and r == 10.0
+
+
+def test_the_planners_sphere_holds_a_prior_bounded_shape_wherever_it_would_still_hold_the_hits():
+    """A 2 x 1 x 3 m boxy shape centred on a level band of hits (z = 100), seen from the south, its height
+    bounded by the prior only: the obstacle may lie anywhere whose centre is within 3 m of the band, up to
+    6 m above or below it. The sphere is centred on the band with radius R + 3 (R the shape's bounding
+    radius), and holds the shape at each such height (sampled); the shape's own bounding sphere (what main
+    gave a shape grown symmetric about its hits) lets the highest and lowest placements out. Its depth along
+    the view is not mirrored."""
+    from sensors.shapes.safe_fit import AxisBound
+    from uavsim.encounter.ray_fitting import planner_sphere
+
+    shape = Superellipsoid(2.0, 1.0, 3.0, 6.0, 6.0, 6.0, center_m=(0.0, 30.0, 100.0))
+    axes = (AxisBound("observed", 2.0, 0.01, "data"), AxisBound("bounded", 1.0, 1.0, "prior"),
+            AxisBound("bounded", 3.0, 1.0, "prior"))
+    hits = np.column_stack([np.linspace(-2.0, 2.0, 21), np.full(21, 29.0), np.full(21, 100.0)])
+    centre, radius, mirrored = planner_sphere(shape, axes, hits, np.array([0.0, 0.0, 100.0]))
+    assert mirrored == (2,) and np.allclose(centre, [0.0, 30.0, 100.0])
+    assert radius == pytest.approx(shape.bounding_radius_m + 3.0)
+    pts = sample_interior(shape, 4000, np.random.default_rng(0)) - np.asarray(shape.center_m)
+    for dz in np.linspace(-3.0, 3.0, 7):
+        moved = pts + np.asarray(shape.center_m) + [0.0, 0.0, dz]
+        assert np.all(np.linalg.norm(moved - centre, axis=1) <= radius + 1e-9)
+    top = pts + np.asarray(shape.center_m) + [0.0, 0.0, 3.0]
+    assert np.mean(np.linalg.norm(top - centre, axis=1) <= shape.bounding_radius_m) < 0.9
 
 
 def test_a_structure_whose_large_prior_fit_is_refused_keeps_a_sphere_holding_both(monkeypatch):

@@ -94,8 +94,8 @@ unbounded). This module keeps the rays and fits them per track:
 The planner gets a sphere (``uavsim.encounter.perception``), as it gets the
 point fit's: the safe shape's bounding sphere, or, where a semi-axis across
 the rays is bounded only by the size prior, the sphere that holds the shape
-and its mirror images across the hits (``planner_sphere``: the rays of a scan
-plane cutting a ball above or below its centre are the same), radius
+wherever along that axis it would still hold the hits (``planner_sphere``: the
+rays of a scan plane cutting a ball above or below its centre are the same), radius
 + ``RayFit.motion_m``. A track with no ray fit keeps its point fit
 (``uavsim.encounter.closed_loop``): in the loop, at the ray fits' times,
 the point fit of the same track held the obstacle less often than the ray
@@ -440,22 +440,27 @@ def planner_sphere(shape, axes, hits: np.ndarray, origin: np.ndarray) -> tuple[n
     of sight from ``origin``, the mean sensor position) is bounded only by the size prior (status
     "unbounded" or source "prior" / "size bound"): the rays then cannot tell on which side of the hits the
     obstacle lies (a scan plane cutting a ball above or below its centre), and the safe fitter may have
-    grown that axis on the wrong side. The sphere then holds the shape and its mirror images across
-    the hits' mean along each such axis e (centre c moved by (mean(hits . e) - c . e) e): the
-    centre c' and radius R + |c' - c| (R: the shape's bounding radius; every mirror's centre is
-    |c' - c| from c'). An axis along the view (a hidden depth) is not mirrored: the hit rays bound its near side.
+    grown that axis on the wrong side, or (grown symmetric about them) the obstacle may reach up to twice its
+    semi-axis s_e on one side. The sphere then holds the shape at every place along each such axis e where
+    it still holds the hits' plane: its centre within s_e of the hits' mean along e (its mirror images
+    across the hits among them) and where it lies. Centre c' = c moved by d_e = mean(hits . e) - c . e along
+    each e, radius R + |(max(s_e, |d_e|))_e| (R: the shape's bounding radius; every such centre lies within
+    that of c'). An axis along the view (a hidden depth) is not mirrored: the hit rays bound its near side.
     """
     c = np.asarray(shape.center_m, dtype=float)
     frame = shape.rotation.T   # rows: the shape's axes in the world frame
     view = np.asarray(origin, dtype=float) - c
     view = view / max(float(np.linalg.norm(view)), 1e-9)
     new = c.copy()
+    reach = np.zeros(3)
     mirrored = []
     for i, a in enumerate(axes):
         if (a.status == "unbounded" or a.source in ("prior", "size bound")) and abs(float(frame[i] @ view)) < ACROSS_COS:
-            new += frame[i] * (float(np.mean(hits @ frame[i])) - float(c @ frame[i]))
+            off = float(np.mean(hits @ frame[i])) - float(c @ frame[i])
+            new += frame[i] * off
+            reach[i] = max(float(shape.sizes_m[i]), abs(off))  # the shape itself too, wherever it lies
             mirrored.append(i)
-    return new, float(shape.bounding_radius_m) + float(np.linalg.norm(new - c)), tuple(mirrored)
+    return new, float(shape.bounding_radius_m) + float(np.linalg.norm(reach)), tuple(mirrored)
 
 
 def enclosing_sphere(c1: np.ndarray, r1: float, c2: np.ndarray, r2: float) -> tuple[np.ndarray, float]:

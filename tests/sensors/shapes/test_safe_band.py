@@ -78,6 +78,29 @@ def test_a_hidden_axis_the_hits_span_end_to_end_grows_on_the_side_free_space_lea
     assert cons.depth(c, 0.0, s, e) <= cons.tol
 
 
+@pytest.mark.parametrize("sensor_z, grows", [((0.0, 0.0), "both"), ((3.0, 3.0), "down")])
+def test_a_vertical_end_counts_as_seen_only_from_a_sensor_beyond_it(sensor_z, grows):
+    """Step 4: hits from z = -0.85 to 1.75 on a face, an estimate 1.94 m tall about z = 0 (the hits reach its top
+    end, not its bottom): the pitching-band plate of ``test_safe_fit`` with extra cold starts. Seen from a
+    sensor at z = 0 (between the ends) the hits near the top lie on the face, not on a top: nothing says where
+    the plate ends, so the height grows symmetric to the 5 m cap (main kept the top and grew down: coverage
+    0.74 of an 8 m plate centred on the band). From a sensor 3 m up the top is seen (hits on it could be a
+    top face) and stays where it is."""
+    rng = np.random.default_rng(0)
+    hits = np.column_stack([np.full(300, -0.4), rng.uniform(-3.0, 3.0, 300), rng.uniform(-0.85, 1.75, 300)])
+    sizes, exps = np.array([0.4, 3.0, 1.94]), np.array([8.0, 8.0, 4.0])
+    c, s, _e, at_cap, _yaw, _ok = _grow_hidden(None, hits, np.zeros(3), 0.0, sizes, exps, 2, 5.0, 0,
+                                              sensor_z=sensor_z)
+    assert at_cap and s[2] == pytest.approx(5.0)
+    if grows == "both":
+        assert c[2] == pytest.approx(0.0)
+    else:
+        assert c[2] + s[2] == pytest.approx(1.94)  # the top kept
+    # without the sensor's height (main's rule): the top kept from either sensor
+    c0, s0 = _grow_hidden(None, hits, np.zeros(3), 0.0, sizes, exps, 2, 5.0, 0)[:2]
+    assert c0[2] + s0[2] == pytest.approx(1.94)
+
+
 def test_the_ball_through_a_band_is_found_and_a_larger_one_holds_the_smaller_above_it():
     """Points on the band z in [-2.3, -1.9] of a ball of radius 2.4 at the origin: ``_ball_through`` with the
     true radius recovers the centre; the ball of radius 5 through the same band holds the 2.4 m ball above

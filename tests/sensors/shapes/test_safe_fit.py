@@ -346,13 +346,15 @@ def test_side_weighted_silhouette_tightens_the_edges_of_a_noisy_fit():
     # beam spacing's quantisation, so the edges are known better from where the beams stopped hitting than
     # from the returns. The silhouette rows weighted by the gap alone (one edge one gap, rho = 1) estimate
     # the narrow width and the height closer than the rows floored at the range sigma (as before this
-    # change), in the mean over 8 scans, and give a higher IoU.
+    # change), in the mean over 8 scans, and give a higher IoU. One start (no extra cold starts): the
+    # comparison is of the rows, not of the search.
     truth = Superellipsoid(0.6, 2.0, 1.0, 6.0, 6.0, 6.0, center_m=(0.0, 0.0, 100.0), yaw_rad=0.5)
     origin = np.array([-60.0, 0.0, 104.0])
     cfg = FitConfig(range_sigma_m=0.2)
     err, iou = {}, {}
     for rho in (None, 1.0):
-        saf = SafetyConfig(max_semi_axis_m=5.0, silhouette_correlation=rho, cold_hit_residual=None)
+        saf = SafetyConfig(max_semi_axis_m=5.0, silhouette_correlation=rho, cold_hit_residual=None,
+                           extra_cold_starts=0)
         e, q = [], []
         for s in range(8):
             d, r = cast_beams(truth, origin, 200, 0.2, np.random.default_rng(s), "azel", 2.0)
