@@ -299,8 +299,9 @@ def _grow_hidden(cons, points, center, yaw, sizes, exps, i, cap, steps, front=0.
     """Grow axis ``i`` on the side(s) the hits do not reach (the seen face stays, or moves ``front`` [m]
     towards the sensor: its own margin) along a geometric ladder from ``cap`` down to its size; the
     largest rung no ray enters too deep (``cons`` None: the shape at the cap); with ``front`` > 0 and
-    the cap not reached, the ladder without it too, the deeper kept. Hits on both ends of the axis: grown
-    symmetric, then (the vertical, ``box_exp`` given, the cap not reached) further on one side (``_one_side``).
+    the cap not reached, the ladder without it too, the deeper kept. Hits on both ends of the axis, or on
+    neither (any axis): grown symmetric, then (the vertical, ``box_exp`` given, the cap not reached) further on
+    one side (``_one_side``).
     Where the hits reach one end of the vertical alone, that end counts as seen only from a sensor beyond it
     (``sensor_z``: the lowest and highest origin z [m]); from between the ends the hits near it lie on a
     side face, not on the end, and the vertical grows symmetric.
