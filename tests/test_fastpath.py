@@ -28,7 +28,7 @@ def _families():
 
 def test_every_fast_path_is_registered_and_decided():
     fams = _families()
-    assert {"flight", "contact_gate", "laser", "raycast", "tracking", "fitting", "radar", "mujoco_c_calls",
+    assert {"flight", "contact_gate", "laser", "raycast", "tracking", "tracking_rows", "fitting", "radar", "mujoco_c_calls",
             "compiled_loop", "rays", "metrics"} <= set(fams)
     for fp in fams.values():
         assert fp.state == "on" or fp.state.startswith("off: "), (fp.name, fp.state)

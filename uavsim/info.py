@@ -16,7 +16,8 @@ from uavsim.provenance import _static_provenance
 FASTPATH_MODULES = ("uavsim.flight.aero_kernel", "uavsim.flight.turbulence", "uavsim.flight.contact_gate",
                     "uavsim.flight.body_rays", "uavsim.flight.compiled_loop",
                     "uavsim.world.raycast_kernels", "uavsim.encounter.metrics_kernels",
-                    "sensors.tracking.kernels", "sensors.devices.mjc", "sensors.devices.radar",
+                    "sensors.tracking.kernels", "sensors.tracking.rows_kernels", "sensors.devices.mjc",
+                    "sensors.devices.radar",
                     "sensors.devices.detection_kernels",
                     "sensors.shapes.fitting", "sensors.shapes.rays_kernel")
 

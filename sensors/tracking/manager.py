@@ -34,13 +34,10 @@ obstacles in the closed loop, whose radar point (the nearest surface point) move
 track predicted to it, while the filters stay at their last measurement
 time, so detections that arrive late (time stamped t_s, delivered at
 t_s + latency) still update them in order. Detections older than a track's
-last update (true out-of-sequence) are not used for that track. Speed: a
-batch of one detection with Cartesian-state filters only (linear CV KF and
-converted-measurement filters: every sensor tick of the closed loop) takes
-``_update_one``, per-track compiled kernels (sensors.tracking.kernels) and
-no cost matrix; larger batches gate the Cartesian-state filters together
-with stacked arrays and update them with converted.batch_update; other
-filters one by one.
+last update (true out-of-sequence) are not used for that track. Speed: LOS-EKF
+tracks confirmed by count live in array mode (sensors.tracking.track_rows: one
+compiled call per batch); otherwise one detection and Cartesian filters take
+``_update_one`` (per-track kernels, no cost matrix), larger batches stacked arrays.
 """
 
 from __future__ import annotations
@@ -60,6 +57,7 @@ from sensors.tracking.gating import costs, costs_one, radar_costs
 from sensors.tracking.kalman import CVKalmanFilter
 from sensors.tracking.score import TrackScore
 from sensors.tracking.track import Track, TrackFilter
+from sensors.tracking.track_rows import ArrayMode
 from sensors.tracking.validation import check_finite, check_positive, check_spd
 
 # Filters with a Cartesian CV state, predicted, gated and updated with stacked arrays.
@@ -85,6 +83,7 @@ def default_filter_factory(q_psd: float = 1.0, initial_velocity_sigma_mps: float
             return CVKalmanFilter(q_psd, initial_velocity_sigma_mps)
         return None
 
+    make.spherical_los = (float(q_psd), float(initial_velocity_sigma_mps))   # (TrackManager's array mode)
     return make
 
 
@@ -122,6 +121,8 @@ class TrackManager:
             TrackScore (e.g. a second radar's field of view and clutter), or None: their detections
             confirm by update count (``confirm_updates``), as beam sensors should (module docstring);
             a detection of any other sensor uses ``score``.
+        arrays: array mode while it applies (``sensors.tracking.track_rows``: the same tracks, one compiled
+            call per batch); False: the per-track objects throughout (the reference).
     """
 
     def __init__(
@@ -135,6 +136,7 @@ class TrackManager:
         coast_after_s: float = 0.1,
         score: TrackScore | None = None,
         sensor_scores: Mapping[str, TrackScore | None] | None = None,
+        arrays: bool = True,
     ) -> None:
         for name, p in (("gate_probability", gate_probability), ("exclusion_probability", exclusion_probability)):
             if not (isinstance(p, float) and 0.0 < p < 1.0):
@@ -160,11 +162,23 @@ class TrackManager:
             if score is None or not (sc is None or isinstance(sc, TrackScore)):
                 raise ValueError(f"TrackManager.sensor_scores[{sid!r}] = {sc!r}: must be a TrackScore or None, "
                                  "and needs score set")
-        self._entries: list[_Entry] = []
+        self._objs: list[_Entry] = []
         self._next_id = 1
         self.t_s = -math.inf
         self.n_tracks_created = 0
         self.n_out_of_sequence = 0   # detections older than a track's last update, dropped (see update)
+        self._rows = ArrayMode.for_manager(self, arrays)
+
+    @property
+    def _entries(self) -> list[_Entry]:
+        """The per-track objects (asked for in array mode: made from the rows, and array mode left for good)."""
+        if self._rows is not None:
+            self._objs, self._rows = [_Entry(*r[:7], 0.0, r[7]) for r in self._rows.leave()], None
+        return self._objs
+
+    @_entries.setter
+    def _entries(self, entries: list[_Entry]) -> None:
+        self._objs = entries
 
     def predict(self, t_s: float) -> None:
         """Advance the tracker clock to t_s [s]: ``tracks`` then reports states predicted to t_s.
@@ -194,6 +208,8 @@ class TrackManager:
             self._update_group(t, groups[t])
 
     def _update_group(self, t: float, dets: list[Detection]) -> None:
+        if self._rows is not None and self._rows.update(t, dets):
+            return
         newer = [e for e in self._entries if e.filter.t_s > t]
         if newer:   # out of sequence: older than some track's last update (a late sensor)
             dets = [d for d in dets if not self._explained_by_newer(newer, d, t)]
@@ -403,6 +419,12 @@ class TrackManager:
         return False
 
     def _start(self, det: Detection) -> _Entry | None:
+        if (e := self._make_entry(det)) is not None:
+            self._entries.append(e)
+        return e
+
+    def _make_entry(self, det: Detection) -> _Entry | None:
+        """A new track's entry (numbered and counted; ``_start`` adds it)."""
         f = self.filter_factory(det)
         if f is None:
             return None
@@ -410,12 +432,20 @@ class TrackManager:
         e = _Entry(self._next_id, f, float(det.t_s), float(det.t_s), 1, sensor_id=det.sensor_id)
         e.confirmed = (self.confirm_updates <= 1 if self._counted(det.sensor_id)
                        else self._score_of(det.sensor_id).confirm_threshold <= 0.0)
-        self._entries.append(e)
         self._next_id += 1
         self.n_tracks_created += 1
         return e
 
+    def _adopt(self, new: list[_Entry]) -> None:
+        """Array mode's new entries of a batch, in order (array mode left if the rows cannot hold one); prune."""
+        if not self._rows.add(new):
+            self._entries.extend(new)
+        self._prune()
+
     def _prune(self) -> None:
+        if self._rows is not None:
+            self._rows.prune()
+            return
         keep = []
         for e in self._entries:
             limit = self.max_coast_s if e.confirmed else self.tentative_max_coast_s
@@ -458,9 +488,13 @@ class TrackManager:
     @property
     def tracks(self) -> list[Track]:
         """Confirmed tracks (snapshots)."""
+        if self._rows is not None:
+            return self._rows.tracks(True)
         return [self._snapshot(e) for e in self._entries if e.confirmed]
 
     @property
     def all_tracks(self) -> list[Track]:
         """Confirmed and tentative tracks (snapshots)."""
+        if self._rows is not None:
+            return self._rows.tracks(False)
         return [self._snapshot(e) for e in self._entries]

@@ -189,6 +189,8 @@ def filter_factory(s: Scenario) -> Callable[[Detection], Any]:
             return CVKalmanFilter(q, v0)
         return None
 
+    if tc.tracker != "ekf" and Conversion(tc.tracker) is Conversion.LOS_EKF:
+        make.spherical_los = (float(q), float(v0))   # what it builds for a SPHERICAL detection (TrackManager's arrays)
     return make
 
 

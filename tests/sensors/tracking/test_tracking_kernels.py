@@ -139,8 +139,8 @@ def _encounter_dets(seed):
 
 def test_manager_one_detection_path_equals_the_cost_matrix_path(monkeypatch):
     dets = _encounter_dets(5)
-    fast = TrackManager()
-    ref = TrackManager()
+    fast = TrackManager(arrays=False)   # the object paths (test_track_rows.py: the array mode against them)
+    ref = TrackManager(arrays=False)
     monkeypatch.setattr(ref, "_update_one", lambda t, live, det: ref._update_many(t, live, [det]))
     for k, d in enumerate(dets):
         fast.update([d])
