@@ -1,8 +1,8 @@
 """Compiled kernels of TrackManager's array mode (sensors.tracking.track_rows; numba, no fastmath).
 
 The LOS-EKF tracks of a manager as rows of arrays: X (cap, 6) states [m, m/s], P (cap, 6, 6)
-covariances, F (cap, 3) = (filter time, last update, creation) [s], I (cap, 2) = (updates, track id),
-B (cap, 2) = (coasting, confirmed); rows 0..n-1 in use, in the order of the manager's entries. Each
+covariances, F (cap, 3) = (filter time, last update, creation) [s], I (cap, 3) = (updates, track id, sensor),
+B (cap, 2) uint8 = (coasting, confirmed); rows 0..n-1 in use, in the order of the manager's entries. Each
 kernel is a step of the manager's object path over those rows, built from the one-track kernels of
 ``sensors.tracking.kernels`` called in the same order with the same arguments, so the results are
 the object path's bit for bit (tests/sensors/tracking/test_track_rows.py).
@@ -91,17 +91,18 @@ def rows_update_one(X, P, F, I, B, keep, n, t, val, cov, pos, rot, par):
 
 
 @numba.njit(cache=True)
-def rows_update_scan(X, P, F, I, B, keep, n, t, val, cov, pos, rot, par, d2, flag):
+def rows_update_scan(X, P, F, I, B, keep, n, t, val, cov, pos, rot, par, d2, flag, dry):
     """``TrackManager._update_many`` of a radar scan of k SPHERICAL detections (val (k, 3), cov (k, 3, 3),
     sensor pos (k, 3), rot (k, 3, 3)) over LOS-EKF rows 0..n-1, count confirmation; par as
     ``rows_update_one``. Validate every detection (``radar_gate``'s checks), predict every row to t,
     convert and gate each pair (``radar_gate``'s arithmetic) into d2 (>= n, k). Where no two gated
-    pairs compete (``separate_pairs`` status 0 or 1, ``gnn_associate``'s conflict-free case) update the
-    pairs (``los_update_into``, the sigmas of ``radar_gate``), mark the other rows coasting and set
-    flag[j]: 0 taken, 1 left within a row's exclusion gate, 2 left to start a track; then, if no track
-    is to start, prune. Returns (status: 1 done, 2 the assignment needs the solver (rows predicted and
-    d2 set, nothing else changed), -2 a detection fails validation (nothing changed); rows left; whether
-    it pruned)."""
+    pairs compete (``separate_pairs`` status 0 or 1, ``gnn_associate``'s conflict-free case) set flag[j]:
+    0 taken, 1 left within a row's exclusion gate, 2 left to start a track; update the pairs
+    (``los_update_into``, the sigmas of ``radar_gate``), mark the other rows coasting and, if no track is
+    to start, prune. With ``dry``, a scan with a track to start stops before its updates. Returns
+    (status: 1 done, 2 the assignment needs the solver, 3 (dry) a track is to start, -2 a detection fails
+    validation (nothing changed; 2 and 3: the rows predicted and d2 set, nothing else); rows left;
+    whether it pruned)."""
     k = val.shape[0]
     for j in range(k):
         r, az, el = val[j, 0], val[j, 1], val[j, 2]
@@ -121,10 +122,23 @@ def rows_update_scan(X, P, F, I, B, keep, n, t, val, cov, pos, rot, par, d2, fla
     status, ti, dj = separate_pairs(d2[:n], par[1])
     if status == 2:
         return 2, n, False
-    for i in range(n):
-        B[i, 0] = True
     for j in range(k):
         flag[j] = 2
+    for m in range(dj.shape[0]):
+        flag[dj[m]] = 0
+    start = False
+    for j in range(k):   # (the exclusion test reads the gate's d2, taken before any update)
+        if flag[j] == 2:
+            for i in range(n):
+                if d2[i, j] <= par[2]:
+                    flag[j] = 1
+                    break
+            if flag[j] == 2:
+                start = True
+    if start and dry:
+        return 3, n, False
+    for i in range(n):
+        B[i, 0] = True
     xn = np.empty(6)
     Pn = np.empty((6, 6))
     for m in range(ti.shape[0]):
@@ -137,19 +151,10 @@ def rows_update_scan(X, P, F, I, B, keep, n, t, val, cov, pos, rot, par, d2, fla
         B[i, 0] = False
         if I[i, 0] >= par[3]:
             B[i, 1] = True
-        flag[j] = 0
-    start = False
-    for j in range(k):
-        if flag[j] == 2:
-            for i in range(n):
-                if d2[i, j] <= par[2]:
-                    flag[j] = 1
-                    break
-            if flag[j] == 2:
-                start = True
     if start:
         return 1, n, False
     return 1, rows_prune(X, P, F, I, B, keep, n, max(par[6], t), par[4], par[5]), True
+
 
 @numba.njit(cache=True)
 def rows_los_update(X, P, i, val, sr, sa, se, pos, rot):
@@ -209,14 +214,15 @@ def _probe():
     X = np.array([[50.0, 0.0, 0.0, -5.0, 0.0, 0.0], [60.0, 8.0, 1.0, -4.0, 1.0, 0.0], [90.0, -6.0, 0.0, 0.0, 0.0, 0.0]])
     P = np.stack([np.eye(6) * (1.0 + i) for i in range(3)])
     F = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, -2.0, -2.0]])
-    I, B, keep = np.array([[3, 1], [1, 2], [5, 3]]), np.array([[False, True], [False, False], [True, True]]), np.zeros(3, bool)
+    I = np.array([[3, 1, 0], [1, 2, 1], [5, 3, 0]])
+    B, keep = np.array([[0, 1], [0, 0], [1, 1]], np.uint8), np.zeros(3, np.uint8)
     par = np.array([1.0, 20.0, 60.0, 3.0, 1.5, 0.5, 0.0])
     cov = np.diag([0.07 ** 2, 3e-3 ** 2, 3e-3 ** 2])
     one = k.rows_update_one(X, P, F, I, B, keep, 3, 0.05, np.array([49.8, 0.0, 0.0]), cov, np.zeros(3), np.eye(3), par)
     d2, flag = np.zeros((3, 2)), np.zeros(2, np.int64)   # (zeros: the rows a kernel leaves unset compare equal)
     val = np.array([[60.5, 0.135, 0.015], [30.0, -0.5, 0.0]])
     scan = k.rows_update_scan(X, P, F, I, B, keep, one[1], 0.1, val, np.stack([cov, cov]), np.zeros((2, 3)),
-                              np.stack([np.eye(3)] * 2), par, d2, flag)
+                              np.stack([np.eye(3)] * 2), par, d2, flag, True)
     Xs, Ps, Ts, idx = np.zeros((3, 6)), np.zeros((3, 6, 6)), np.zeros(3), np.zeros(3, np.int64)
     n = k.rows_snapshot(X, P, F, B, scan[1], 0.2, 1.0, False, Xs, Ps, Ts, idx)
     return one, scan, d2, flag, X, P, F, I, B, n, Xs, Ps, Ts, idx

@@ -36,8 +36,8 @@ _CAP = 16
 
 class ArrayMode:
     """The rows of a ``TrackManager`` (``owner``) in array mode, ``n`` of them in use: X (6,) state
-    [m, m/s], P (6, 6), F = (filter time, last update, creation) [s], I = (updates, track id),
-    B = (coasting, confirmed); ``sensor_ids`` the sensor of each track's first detection.
+    [m, m/s], P (6, 6), F = (filter time, last update, creation) [s], I = (updates, track id, sensor),
+    B = (coasting, confirmed); the sensor, of the track's first detection, as its index in ``sensors``.
 
     ``q_psd``, ``sigma0``: the LOS-EKF's process noise [m^2/s^3] and initial velocity sigma [m/s], as
     the owner's filter factory declares them (``spherical_los``). The owner's settings are read once
@@ -47,7 +47,7 @@ class ArrayMode:
         self.owner, self.q_psd, self.sigma0 = owner, float(q_psd), float(sigma0)
         self.n = 0
         self.t_max = -math.inf   # the latest filter time of any row (each batch predicts every row to its time)
-        self.sensor_ids: list[str] = []
+        self.sensors: list[str] = []   # the sensor ids met, by index (I[:, 2])
         # the kernels' par: q, gate, exclusion gate, confirm updates, coast limits, the tracker time
         self.par = np.array([self.q_psd, chi2_threshold(owner.gate_probability, 3),
                              chi2_threshold(owner.exclusion_probability, 3), owner.confirm_updates,
@@ -66,27 +66,21 @@ class ArrayMode:
     def _alloc(self, cap: int) -> None:
         old = getattr(self, "X", None) is not None and (self.X, self.P, self.F, self.I, self.B)
         self.X, self.P = np.zeros((cap, 6)), np.zeros((cap, 6, 6))
-        self.F, self.I, self.B = np.zeros((cap, 3)), np.zeros((cap, 2), np.int64), np.zeros((cap, 2), np.bool_)
-        self.keep = np.zeros(cap, np.bool_)
+        # (B and keep as bytes: a compiled caller that holds their addresses reads them so, uint8)
+        self.F, self.I, self.B = np.zeros((cap, 3)), np.zeros((cap, 3), np.int64), np.zeros((cap, 2), np.uint8)
+        self.keep = np.zeros(cap, np.uint8)
         self._Ts, self._idx = np.empty(cap), np.empty(cap, np.int64)
         if old:
             for new, o in zip((self.X, self.P, self.F, self.I, self.B), old):
                 new[:self.n] = o[:self.n]
 
     # ------------------------------------------------------------ rows
-    def _kept(self, m: int) -> None:
-        """After a compiled prune left m of the n rows (``keep`` marks them): the sensor ids follow."""
-        if m != self.n:
-            keep = self.keep[:self.n].tolist()
-            self.sensor_ids = [s for s, k in zip(self.sensor_ids, keep) if k]
-            self.n = m
-
     def prune(self) -> None:
         """``TrackManager._prune`` of the rows (order kept)."""
         if self.n:
             o = self.owner
-            self._kept(_rk.rows_prune(self.X, self.P, self.F, self.I, self.B, self.keep, self.n, o.t_s, o.max_coast_s,
-                                      o.tentative_max_coast_s))
+            self.n = (_rk.rows_prune(self.X, self.P, self.F, self.I, self.B, self.keep, self.n, o.t_s, o.max_coast_s,
+                                     o.tentative_max_coast_s))
 
     def add(self, new: list) -> bool:
         """New entries (made by the owner) as the last rows, in order; False (nothing added) if one is not
@@ -103,9 +97,10 @@ class ArrayMode:
             i, f = self.n, e.filter
             self.X[i], self.P[i] = f.x, f.P
             self.F[i] = (f.t_s, e.t_last_update_s, e.t_created_s)
-            self.I[i] = (e.n_updates, e.track_id)
+            if e.sensor_id not in self.sensors:
+                self.sensors.append(e.sensor_id)
+            self.I[i] = (e.n_updates, e.track_id, self.sensors.index(e.sensor_id))
             self.B[i] = (e.coasting, e.confirmed)
-            self.sensor_ids.append(e.sensor_id)
             self.n += 1
             self.t_max = max(self.t_max, f.t_s)
         return True
@@ -117,10 +112,10 @@ class ArrayMode:
         for i in range(self.n):
             f = ConvertedMeasurementFilter(Conversion.LOS_EKF, self.q_psd, self.sigma0)
             t_f, t_u, t_c = self.F[i].tolist()
-            n_u, tid = self.I[i].tolist()
+            n_u, tid, sensor = self.I[i].tolist()
             co, cf = self.B[i].tolist()
             f.x, f.P, f.t_s, f.initialised = self.X[i].copy(), self.P[i].copy(), t_f, True
-            out.append((tid, f, t_c, t_u, n_u, co, cf, self.sensor_ids[i]))
+            out.append((tid, f, t_c, t_u, n_u, bool(co), bool(cf), self.sensors[sensor]))
         return out
 
     # ------------------------------------------------------------ updates
@@ -152,8 +147,8 @@ class ArrayMode:
             world_mo1998_sigmas(det)   # raises, naming the field (else the object path judges it)
             return False
         self._batch_done(t)
+        self.n = m
         if pruned:
-            self._kept(m)
             return True
         e = o._make_entry(det)   # (best == -1: no track took it and none is near it)
         o._adopt([] if e is None else [e])
@@ -178,12 +173,11 @@ class ArrayMode:
             self.par[6] = self.owner.t_s
             d2, flag = np.empty((n, k)), np.empty(k, np.int64)
             status, m, pruned = _rk.rows_update_scan(self.X, self.P, self.F, self.I, self.B, self.keep, n, t, *stacked,
-                                                     self.par, d2, flag)
+                                                     self.par, d2, flag, False)
             if status == 1:
                 self._batch_done(t)
-                if pruned:
-                    self._kept(m)
-                else:
+                self.n = m
+                if not pruned:
                     self._start(dets, np.flatnonzero(flag == 2).tolist())
                 return True
             if status == 2:   # the rows predicted and gated: the solver assigns
@@ -262,11 +256,11 @@ class ArrayMode:
         out, after = [], o.coast_after_s
         for m, (i, t) in enumerate(zip(idx[:k].tolist(), Ts[:k].tolist())):
             _, t_u, t_c = F[i]
-            n_u, tid = I[i]
+            n_u, tid, _ = I[i]
             co, cf = B[i]
             tr = object.__new__(Track)   # (its fields in __dict__ at once, as TrackManager._track)
             tr.__dict__.update(track_id=tid, state=Xs[m], covariance=Ps[m], t_s=t, t_last_update_s=t_u,
-                               n_updates=n_u, age_s=t - t_c, coasting=co or t - t_u > after, confirmed=cf)
+                               n_updates=n_u, age_s=t - t_c, coasting=bool(co) or t - t_u > after, confirmed=bool(cf))
             out.append(tr)
         return out
 

@@ -82,6 +82,7 @@ from uavsim.encounter.fusion_stage import FusionStage  # noqa: E402
 from uavsim.encounter.metrics import ObstacleTruth, RunMetrics, compute_metrics  # noqa: E402
 from uavsim.encounter.outputs import EncounterResult  # noqa: E402
 from uavsim.encounter.perception import track_obstacles, truth_obstacles  # noqa: E402
+from uavsim.encounter.radar_tick import RadarTick  # noqa: E402
 from uavsim.encounter.scenario import (  # noqa: E402
     Scenario,
     ScenarioError,
@@ -207,10 +208,12 @@ class ClosedLoop:
 
         if hasattr(hook, "quiet_test"):
             # the compiled loop runs the ticks that see nothing (no detections; a miss sink is given their
-            # misses, LaserGroupHook.give_miss_rows)
+            # misses, LaserGroupHook.give_miss_rows), and a radar's ticks in compiled code where they apply
             tick.quiet_test = hook.quiet_test()
             if isinstance(tick.quiet_test, dict) and "miss_rows" in tick.quiet_test:
                 self._miss_quiet.append(tick.quiet_test)
+            if isinstance(tick.quiet_test, dict) and "radar" in tick.quiet_test and RadarTick.applies(self, hook):
+                tick.quiet_test["compiled_tick"] = RadarTick(self, hook)
         return tick
 
     def _drop_nonpositive(self, dets: list[Detection]) -> list[Detection]:

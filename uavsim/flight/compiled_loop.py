@@ -99,6 +99,7 @@ class _Buffers:
         self.quiet_hook = None   # the hook whose empty ticks the kernel runs (``quiet_test``), set by ``fly``
         self.miss_rows = None   # its miss sink's rows callback (``quiet_test["miss_rows"]``), if it has one
         self.miss_block = np.zeros((0, 1))
+        self.radar_tick = None   # the radar hook's compiled tick (``_radar_hook``)
 
 
 _MISS_ROWS = 4096   # quiet laser ticks the kernel keeps for a miss sink between two returns to Python
@@ -130,6 +131,7 @@ def _quiet_hook(runner, b: _Buffers):
             st[Slot.N_LBOXES] = len(arrs["boxes"])
             st[Slot.L_CULL] = 1 if q["cull"] else 0
             b.f[FSlot.L_PHASE], b.f[FSlot.L_RATE] = h.phase_s, h.rate_hz
+            st[Slot.L_ORDER] = runner._hooks.index(h)
             b.miss_rows = q.get("miss_rows")   # a miss sink's: the quiet ticks' rays, a row per tick
             st[Slot.L_MISS_CAP] = st[Slot.L_MISS_N] = 0
             if b.miss_rows is not None:
@@ -154,8 +156,15 @@ def _radar_hook(runner, b: _Buffers):
             b.radar_buf[0:8] = q["mount"]
             b.st[Slot.R_BUF] = b.radar_buf.ctypes.data
             b.f[FSlot.R_PHASE], b.f[FSlot.R_RATE] = h.phase_s, h.rate_hz
+            # a compiled tick (``q["compiled_tick"]``: ready() -> its address, or 0 while it may not run; args,
+            # its argument block; sync(), Python's part of the ticks it did, called first at each return)
+            b.st[Slot.R_ORDER], b.st[Slot.R_TICK] = runner._hooks.index(h), 0
+            b.radar_tick = q.get("compiled_tick")
+            if b.radar_tick is not None:
+                b.st[Slot.R_TICK_ARG] = b.radar_tick.args.ctypes.data
             return h, q
     b.st[Slot.R_ON] = 0
+    b.radar_tick = None
     return None
 
 
@@ -239,6 +248,7 @@ def fly(runner, n_end: int) -> None:
                 n_hooks = len(hooks)
                 others = [h for h in hooks if h is not qh]
                 others_r = [h for h in others if rq is None or h is not rq[0]]
+                order = {id(h): i for i, h in enumerate(hooks)}
                 sv[Slot.HAS_HOOKS] = has_hooks = 1 if hooks else 0
                 free = qh.callback.quiet_test.get("order_free", ()) if qh is not None and b.miss_rows is not None \
                     else ()
@@ -246,18 +256,20 @@ def fly(runner, n_end: int) -> None:
             rh = rq[0] if rq is not None and _radar_ready(rq, b) else None
             if qh is None and rh is None:
                 fv[FSlot.NEXT_HOOK_T] = r._next_hook_t
-            else:   # the other hooks' next tick; the quiet hooks' schedules
-                nxt = math.inf
+            else:   # the other hooks' next tick (the first in order of those due then); the quiet hooks' schedules
+                nxt, o_nxt = math.inf, len(hooks)
                 for h in (others if rh is None else others_r):
                     if h.t_next < nxt:
-                        nxt = h.t_next
+                        nxt, o_nxt = h.t_next, order[id(h)]
                 fv[FSlot.NEXT_HOOK_T] = nxt
+                sv[Slot.NEXT_ORDER] = o_nxt
                 if qh is not None:
                     sv[Slot.L_K], fv[FSlot.L_T] = qh.k, qh.t_next
                     if b.miss_rows is not None:   # (the hooks a miss sink's rows keep their order with)
                         fv[FSlot.NEXT_ORDERED_T] = min((h.t_next for h in ordered), default=math.inf)
                 if rh is not None:
                     sv[Slot.R_K], fv[FSlot.R_T] = rh.k, rh.t_next
+                    sv[Slot.R_TICK] = b.radar_tick.ready() if b.radar_tick is not None else 0
                 skipped0, r_skipped0 = sv[S_L_SKIPPED], sv[S_R_SKIPPED]
             fv[FSlot.NEXT_SCHED_T] = sched[r._sched_i][0] if r._sched_i < len(sched) else math.inf
             sv[S_N] = n0 = r.n
@@ -288,6 +300,8 @@ def fly(runner, n_end: int) -> None:
                         rh.k, rh.t_next = sv[Slot.R_K], fv[FSlot.R_T]
                         rh.callback.quiet_test["skipped"](k)
                         moved = True
+                        if sv[Slot.R_TICK]:   # the compiled tick's detections: Python's bookkeeping of them
+                            b.radar_tick.sync()
                 if moved:
                     r._next_hook_t = min(h.t_next for h in hooks)
             if status == DONE:

@@ -16,7 +16,9 @@ floating-point order). It returns to Python, with a status, when Python must act
 ``HOOKS``       after ``mj_step``: hook ticks are due (Python fires them, then resumes the step here); the
                 ticks of a hook with a *quiet test* that would see nothing (a laser group whose rays, fixed
                 to the airframe, reach no bounding volume; a radar whose cull leaves no candidate) are
-                counted here instead
+                counted here instead, and so are a radar's ticks its *compiled tick* completes (a C
+                function the hook gives: the encounter's radar-and-tracker tick,
+                ``uavsim.encounter.radar_tick``) when they come before every tick due in Python
 ``CONTROL``     at a control tick Python must run: contacts possible (the contact scan), the 10th check
                 with MuJoCo's warning counts nonzero (Python raises), a scheduled command, or a numeric
                 check failed (Python raises)
@@ -67,7 +69,10 @@ class Slot:
     # the laser hook's miss rows (a miss sink, ``LaserGroupHook.quiet_test``): the address of a float64 block
     # (capacity, 1 + 6 members), its capacity (0: no rows kept), the rows written, the members
     L_MISS_BUF, L_MISS_CAP, L_MISS_N, L_MISS_MEM = range(65, 69)
-    SIZE = 72
+    # the radar hook's compiled tick (0: none) and its argument block's address; the hooks' order indices
+    # (Runner._fire_hooks' tie-break) of the radar, the laser hook and the other hook due next
+    R_TICK, R_TICK_ARG, R_ORDER, L_ORDER, NEXT_ORDER = range(69, 74)
+    SIZE = 76
 
 
 class FSlot:
@@ -157,6 +162,11 @@ _S_L_MISS_BUF = Slot.L_MISS_BUF
 _S_L_MISS_CAP = Slot.L_MISS_CAP
 _S_L_MISS_N = Slot.L_MISS_N
 _S_L_MISS_MEM = Slot.L_MISS_MEM
+_S_R_TICK = Slot.R_TICK
+_S_R_TICK_ARG = Slot.R_TICK_ARG
+_S_R_ORDER = Slot.R_ORDER
+_S_L_ORDER = Slot.L_ORDER
+_S_NEXT_ORDER = Slot.NEXT_ORDER
 _F_R_T = FSlot.R_T
 _F_R_PHASE = FSlot.R_PHASE
 _F_R_RATE = FSlot.R_RATE
@@ -198,6 +208,25 @@ def _mj_step(typingctx, fn, m, d):
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+@intrinsic
+def _call_tick(typingctx, fn, a, t, t0, t1, qa, qb):
+    """A compiled tick at address fn: int64 (int64 a, double t, double t0, double t1, int64 qa, int64 qb)."""
+    sig = types.int64(fn, a, t, t0, t1, qa, qb)
+
+    def codegen(context, builder, signature, args):
+        i64, f64 = ir.IntType(64), ir.DoubleType()
+        fnty = ir.FunctionType(i64, [i64, f64, f64, f64, i64, i64])
+        return builder.call(builder.inttoptr(args[0], fnty.as_pointer()), list(args[1:]))
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def _before(t, order, t_other, order_other) -> bool:
+    """Whether a tick (t, hook order) fires before another in ``Runner._fire_hooks`` (time, then order)."""
+    return t < t_other or (t == t_other and order < order_other)
 
 
 _STEP_ADDR: int | None = None
@@ -275,7 +304,13 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
     when the kernel returns. Its ticks are run here only in steps where no hook whose ticks must keep
     their order with the sink's rows is due (``f[NEXT_ORDERED_T]``: a reader of the misses, another
     writer; the rows then come before anything such a hook does next, as in the reference) and while the
-    block has room; otherwise they go to Python."""
+    block has room; otherwise they go to Python.
+
+    A radar tick whose cull leaves a candidate runs the hook's compiled tick (``st[R_TICK]``, if any) when
+    it fires before every tick due in Python in this step (the other hooks' next, the laser hook's first
+    that goes to Python: the compiled tick changes what later ticks read). It returns 0 when it has done
+    the tick (measured, tracked, its detections kept for Python's bookkeeping), else 1 with nothing
+    changed that the tick in Python would not redo alike: the tick then goes to Python."""
     nxt_py = f[_F_NEXT_HOOK_T]   # the next tick of the other hooks
     lon, ron = st[_S_L_ON] != 0, st[_S_R_ON] != 0
     nxt = nxt_py
@@ -287,10 +322,12 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
         return False
     t_lim = n * dt + 1e-9 * dt   # Runner._fire_hooks' bound
     need = nxt_py <= t_lim
+    t_lpy = math.inf   # the laser hook's first tick due in Python
     t0, t1 = (n - 1) * dt, n * dt
     cap = st[_S_L_MISS_CAP]
     if lon and f[_F_L_T] <= t_lim and cap > 0 and f[_F_NEXT_ORDERED_T] <= t_lim:
         need = True   # a miss sink's ticks in Python, in their order with the hooks due in this step
+        t_lpy = f[_F_L_T]
     elif lon and f[_F_L_T] <= t_lim:
         nl = st[_S_N_LASERS]
         nm = st[_S_L_MISS_MEM]
@@ -305,11 +342,13 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
             if laser_tick_geometry(f[_F_L_T], t0, t1, prev, qpos, table, st[_S_L_CULL] != 0, planes, spheres,
                                    boxes, movers, rot, rays) != 0:
                 need = True   # a ray to cast (or a tick outside the step): the hook's own tick in Python
+                t_lpy = f[_F_L_T]
                 break
             if cap > 0:   # the tick's misses, a row of the sink's block
                 m = st[_S_L_MISS_N]
                 if m >= cap:
                     need = True   # the block is full: this tick in Python
+                    t_lpy = f[_F_L_T]
                     break
                 row = numba.carray(_f64p(st[_S_L_MISS_BUF] + 8 * width * m), (width,))
                 row[0] = f[_F_L_T]
@@ -326,8 +365,14 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
         mount, par = numba.carray(_f64p(b), (1, 8)), numba.carray(_f64p(b + 64), (3,))
         rot, rays = numba.carray(_f64p(b + 88), (9,)), numba.carray(_f64p(b + 160), (1, 6))
         obs = numba.carray(_f64p(st[_S_R_OBS]), (st[_S_N_ROBS], 11))
+        tick, o_r = st[_S_R_TICK], st[_S_R_ORDER]
         while f[_F_R_T] <= t_lim:
-            if radar_quiet(f[_F_R_T], t0, t1, prev, qpos, mount, par, obs, rot, rays) != 1:
+            t_r = f[_F_R_T]
+            q = radar_quiet(t_r, t0, t1, prev, qpos, mount, par, obs, rot, rays)
+            if q != 1 and not (q == 0 and tick != 0 and _before(t_r, o_r, nxt_py, st[_S_NEXT_ORDER])
+                               and _before(t_r, o_r, t_lpy, st[_S_L_ORDER])
+                               and _call_tick(tick, st[_S_R_TICK_ARG], t_r, t0, t1, prev.ctypes.data,
+                                              qpos.ctypes.data) == 0):
                 need = True   # a candidate (or a tick outside the step): the radar's own tick in Python
                 break
             k = st[_S_R_K] + 1
