@@ -55,6 +55,10 @@ def _same(a, b) -> None:
     assert [(t, i, f.bounding_radius_m, f.center_m.tolist()) for t, i, f in la.fit_log] == \
            [(t, i, f.bounding_radius_m, f.center_m.tolist()) for t, i, f in lb.fit_log]
     assert la.tracker.n_tracks_created == lb.tracker.n_tracks_created
+    radar = [[h.sensor for h in loop.hooks if h.name == "radar_nose"][0] for loop in (la, lb)]
+    assert (radar[0].n_fallback, radar[0]._pool_i) == (radar[1].n_fallback, radar[1]._pool_i)
+    assert (la.n_dropped, [m.n_measurements for h in la.hooks for m in h.hooks]) == \
+           (lb.n_dropped, [m.n_measurements for h in lb.hooks for m in h.hooks])
 
 
 @pytest.mark.parametrize("scenario", ["standard", "crowded"])
@@ -68,7 +72,9 @@ def test_the_compiled_radar_tick_gives_the_python_ticks_encounter_bit_for_bit(sc
     _same(fast, ref)
     (tick,) = fast[2]
     with_dets = len({d.t_s for d in fast[0].detections if d.sensor_id == "radar_nose"})
-    assert not slow[2] and tick.n_booked > (0.8 if scenario == "standard" else 0.2) * with_dets
+    assert not slow[2] and tick.n_booked > (0.95 if scenario == "standard" else 0.7) * with_dets   # fans included
+    if scenario == "crowded":
+        assert [h.sensor for h in fast[1].hooks if h.name == "radar_nose"][0].n_fallback > 100
     assert fast[1].tracker._rows is not None
 
 

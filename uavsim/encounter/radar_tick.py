@@ -31,7 +31,20 @@ import numpy as np
 from numba import types
 
 from sensors.detection import Frame, fast_detections
-from sensors.devices.radar_kernels import PACK, _f64p, _i64p, _u8p, update_packed
+from sensors.devices.mjc import multi_ray
+from sensors.devices.radar_kernels import (
+    PACK,
+    _f64p,
+    _i32p,
+    _i64p,
+    _u8p,
+    compact,
+    fan_dirs,
+    fan_finish,
+    fan_init,
+    fan_update,
+    update_packed,
+)
 from sensors.tracking.rows_kernels import rows_update_one, rows_update_scan
 from uavsim.flight.body_rays import sensor_pose
 from uavsim.world.raycast_kernels import restore_kernel
@@ -41,7 +54,10 @@ class A:
     """Slots of the tick's int64 argument block (addresses, sizes, counters)."""
     PACK, TV, MOUNT, RBS, ROT, RAYS, OUT, POOL, N_POOL, POOL_I, NOISE, N_OBS, COV = range(13)
     X, P, F, I, B, KEEP, CAP, N_ROWS, PAR, FB, BUF, BUF_CAP, BUF_N = range(13, 26)
-    SIZE = 28
+    # the fan's buffers (radar: S (9, m), res (m, 4); here: directions (81 m, 3), distances, geom ids) and the
+    # detections compacted after it ((m, 3), (m,)); the fan's results counted (Radar.n_fallback)
+    S_FAN, RES, FVEC, FDIST, FGID, VALS, TRUTH, N_FALLBACK = range(26, 34)
+    SIZE = 36
 
 
 W = 17   # a detection's row: t, (r, az, el), truth id, sensor position (3), rotation (9, row-major)
@@ -52,9 +68,10 @@ _BUF_ROWS = 256
 _PACK_SIZE, _P_P, _P_R, _P_Z, _P_N_Z, _P_Z0, _P_NOISE = PACK.SIZE, PACK.P, PACK.R, PACK.Z, PACK.N_Z, PACK.Z0, PACK.NOISE
 _P_M, _P_OWN, _P_K_XP, _P_XP, _P_K_XI, _P_XI, _P_S, _P_OUT, _P_TRUTH = (PACK.M, PACK.OWN, PACK.K_XP, PACK.XP, PACK.K_XI,
                                                                       PACK.XI, PACK.S, PACK.OUT, PACK.TRUTH)
+_P_IA, _P_N, _P_O, _P_I, _P_F, _P_PAR, _P_GG, _P_SIG = PACK.IA, PACK.N, PACK.O, PACK.I, PACK.F, PACK.PAR, PACK.GG, PACK.SIG
 (_A_PACK, _A_TV, _A_MOUNT, _A_RBS, _A_ROT, _A_RAYS, _A_OUT, _A_POOL, _A_N_POOL, _A_POOL_I, _A_NOISE, _A_N_OBS,
  _A_COV, _A_X, _A_P, _A_F, _A_I, _A_B, _A_KEEP, _A_CAP, _A_N_ROWS, _A_PAR, _A_FB, _A_BUF, _A_BUF_CAP,
- _A_BUF_N) = range(26)
+ _A_BUF_N, _A_S_FAN, _A_RES, _A_FVEC, _A_FDIST, _A_FGID, _A_VALS, _A_TRUTH, _A_N_FALLBACK) = range(34)
 _A_SIZE = A.SIZE
 
 
@@ -81,15 +98,59 @@ def tick_body(a, t, t0, t1, qa, qb):  # pragma: no cover - compiled
     ar[_P_Z], ar[_P_N_Z], ar[_P_Z0], ar[_P_NOISE] = a[_A_POOL], a[_A_N_POOL], i0, 1 if noise else 0
     n_c, n_los, n_fan = update_packed(ar, tv)
     m = ar[_P_M]
-    if n_fan:   # the fan in Python: the movers the update left held put back, the tick redone there
+    if n_fan:   # Radar._fan_fallback, the movers put back, then Radar._tail (its noise drawn ahead: measure's check)
+        n_res = _fan(ar, a, n_c, m, tv[0])
         if ar[_P_OWN] != 0:
             k = ar[_P_K_XP]
             restore_kernel(numba.carray(_f64p(ar[_P_XP]), (k, 3)), numba.carray(_f64p(ar[_P_XI]), (ar[_P_K_XI], 3)),
                            numba.carray(_f64p(ar[_P_S]), (2, k, 3)))
-        return 1
+        I = numba.carray(_i64p(ar[_P_I]), (5, m))
+        n_det = 0
+        for c in range(n_c):
+            if I[3, c] == 3:
+                n_det += 1
+        vb, tb = numba.carray(_f64p(a[_A_VALS]), (m, 3)), numba.carray(_i64p(a[_A_TRUTH]), (m,))
+        if n_det:
+            compact(n_c, I, numba.carray(_f64p(ar[_P_F]), (m, 17)), numba.carray(_f64p(a[_A_POOL]), (a[_A_N_POOL],)),
+                    i0, numba.carray(_f64p(ar[_P_SIG]), (3,)), noise, vb, tb)
+        status = _track(a, t, vb, tb, n_det, out, noise, i0)
+        if status == 0:
+            a[_A_N_FALLBACK] += n_res
+        return status
     if n_los == 0:
         return 0
-    vb, tb = numba.carray(_f64p(ar[_P_OUT]), (m, 3)), numba.carray(_i64p(ar[_P_TRUTH]), (m,))
+    return _track(a, t, numba.carray(_f64p(ar[_P_OUT]), (m, 3)), numba.carray(_i64p(ar[_P_TRUTH]), (m,)), n_los, out,
+                  noise, i0)
+
+
+@numba.njit(cache=True)
+def _fan(ar, a, n_c, m, t):  # pragma: no cover - compiled
+    """``Radar._fan_fallback`` (the same kernels; its rays cast by mj_multiRay at its C address, as the
+    bindings cast them for ``RayCaster.fan_buffer``); returns the fan's results."""
+    O, I = numba.carray(_f64p(ar[_P_O]), (ar[_P_N], 11)), numba.carray(_i64p(ar[_P_I]), (5, m))
+    par, F = numba.carray(_f64p(ar[_P_PAR]), (11,)), numba.carray(_f64p(ar[_P_F]), (m, 17))
+    p0, R = numba.carray(_f64p(ar[_P_P]), (3,)), numba.carray(_f64p(ar[_P_R]), (3, 3))
+    S, res = numba.carray(_f64p(a[_A_S_FAN]), (9, m)), numba.carray(_f64p(a[_A_RES]), (m, 4))
+    vec = numba.carray(_f64p(a[_A_FVEC]), (243 * m,))
+    dist, gid = numba.carray(_f64p(a[_A_FDIST]), (81 * m,)), numba.carray(_i32p(a[_A_FGID]), (81 * m,))
+    ia = numba.carray(_i64p(ar[_P_IA]), (6,))
+    k = fan_init(n_c, O, I, p0, R, par, S)
+    n_res = 0
+    for stage in range(16):
+        if not k:
+            break
+        fan_dirs(S, k, R, vec[:243 * k])
+        multi_ray(ia[1], ia[2], ia[3], ar[_P_P], a[_A_FVEC], ar[_P_GG], ia[5], a[_A_FGID], a[_A_FDIST], 81 * k, par[1])
+        k, n_res = fan_update(S, k, dist[:81 * k], gid[:81 * k], par, res, n_res, stage == 15)
+    fan_finish(res, n_res, I, F)
+    return n_res
+
+
+@numba.njit(cache=True)
+def _track(a, t, vb, tb, n_los, out, noise, i0):  # pragma: no cover - compiled
+    """Steps 3-4 of the tick for its n_los detections vb (n, 3), truth ids tb: 0 done, 1 for Python."""
+    if n_los == 0:
+        return 0
     nb, cap_b = a[_A_BUF_N], a[_A_BUF_CAP]
     if nb + n_los > cap_b:
         return 1
@@ -156,7 +217,7 @@ class RadarTick:
         self.args = np.zeros(A.SIZE, np.int64)
         self.buf = np.zeros((_BUF_ROWS, W))
         self.fb = np.zeros(1)
-        self._pool = self._pk = self._X = None   # (what the block's addresses point into, kept alive)
+        self._pool = self._pk = self._X = self._fan = None   # (what the block's addresses point into, kept alive)
         self.n_booked = 0   # ticks with detections done here (booked by ``sync``)
         a, k = self.args, hook._pose_k
         for slot, arr in ((A.MOUNT, k[0]), (A.RBS, k[1]), (A.ROT, k[2]), (A.RAYS, k[3]), (A.BUF, self.buf),
@@ -192,6 +253,14 @@ class RadarTick:
         if pk is not self._pk:
             self._pk = pk
             a[A.PACK], a[A.TV], a[A.N_OBS], a[A.NOISE] = pk[0].ctypes.data, pk[4].ctypes.data, len(fz[3]), bool(noise)
+            m = fz[5].shape[0]   # the radar's candidates at most (F (m, 17))
+            S, res = radar._bufs[13], radar._bufs[14]
+            if S.shape != (9, m) or res.shape != (m, 4) or not (S.flags["C_CONTIGUOUS"] and res.flags["C_CONTIGUOUS"]):
+                raise ValueError("RadarTick: the radar's fan buffers are not (9, m) and (m, 4) contiguous")
+            self._fan = (S, res, np.zeros(243 * m), np.zeros(81 * m), np.zeros(81 * m, np.int32), np.zeros((m, 3)),
+                         np.zeros(m, np.int64))
+            for slot, arr in zip((A.S_FAN, A.RES, A.FVEC, A.FDIST, A.FGID, A.VALS, A.TRUTH), self._fan):
+                a[slot] = arr.ctypes.data
         pool = radar._pool if noise else fz[-1]
         if pool is not self._pool:
             self._pool = pk[5][0] = pool
@@ -214,6 +283,9 @@ class RadarTick:
         a, loop = self.args, self.loop
         if self.radar.config.noise:
             self.radar._pool_i = int(a[A.POOL_I])
+        if a[A.N_FALLBACK]:
+            self.radar.n_fallback += int(a[A.N_FALLBACK])
+            a[A.N_FALLBACK] = 0
         rows = loop.tracker._rows
         rows.n, loop.tracker.t_s, rows.t_max = int(a[A.N_ROWS]), float(rows.par[6]), float(self.fb[0])
         nb = int(a[A.BUF_N])
