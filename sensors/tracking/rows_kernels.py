@@ -73,16 +73,7 @@ def rows_update_one(X, P, F, I, B, keep, n, t, val, cov, pos, rot, par):
         if i != best:
             B[i, 0] = True
     if best >= 0:
-        xn = np.empty(6)
-        Pn = np.empty((6, 6))
-        los_update_into(X[best], P[best], val, sr, sa, se, pos, rot, xn, Pn)
-        X[best] = xn
-        P[best] = Pn
-        F[best, 1] = t
-        I[best, 0] += 1
-        B[best, 0] = False
-        if I[best, 0] >= par[3]:
-            B[best, 1] = True
+        rows_take(X, P, F, I, B, best, val, sr, sa, se, pos, rot, t, par[3])
     elif not near:
         return -1, n, False
     m = rows_prune(X, P, F, I, B, keep, n, max(par[6], t), par[4], par[5])
@@ -139,31 +130,29 @@ def rows_update_scan(X, P, F, I, B, keep, n, t, val, cov, pos, rot, par, d2, fla
         return 3, n, False
     for i in range(n):
         B[i, 0] = True
-    xn = np.empty(6)
-    Pn = np.empty((6, 6))
     for m in range(ti.shape[0]):
-        i, j = ti[m], dj[m]
-        los_update_into(X[i], P[i], val[j], sig[j, 0], sig[j, 1], sig[j, 2], pos[j], rot[j], xn, Pn)
-        X[i] = xn
-        P[i] = Pn
-        F[i, 1] = t
-        I[i, 0] += 1
-        B[i, 0] = False
-        if I[i, 0] >= par[3]:
-            B[i, 1] = True
+        j = dj[m]
+        rows_take(X, P, F, I, B, ti[m], val[j], sig[j, 0], sig[j, 1], sig[j, 2], pos[j], rot[j], t, par[3])
     if start:
         return 1, n, False
     return 1, rows_prune(X, P, F, I, B, keep, n, max(par[6], t), par[4], par[5]), True
 
 
 @numba.njit(cache=True)
-def rows_los_update(X, P, i, val, sr, sa, se, pos, rot):
-    """``ConvertedMeasurementFilter._update_los`` of row i in place (``los_update_into``)."""
+def rows_take(X, P, F, I, B, i, val, sr, sa, se, pos, rot, t, confirm):
+    """Row i takes a SPHERICAL detection at t: ``ConvertedMeasurementFilter._update_los`` in place
+    (``los_update_into``), its last update t, one update more, not coasting, confirmed at ``confirm``
+    updates (the manager's bookkeeping of a taken detection)."""
     xn = np.empty(6)
     Pn = np.empty((6, 6))
     los_update_into(X[i], P[i], val, sr, sa, se, pos, rot, xn, Pn)
     X[i] = xn
     P[i] = Pn
+    F[i, 1] = t
+    I[i, 0] += 1
+    B[i, 0] = False
+    if I[i, 0] >= confirm:
+        B[i, 1] = True
 
 
 @numba.njit(cache=True)

@@ -204,17 +204,11 @@ class ArrayMode:
         pairs = assoc.pairs
         sigs = ([tuple(sig[j].tolist()) for _, j in pairs] if sig is not None
                 else [spherical_sigmas("batch_update", dets[j]) for _, j in pairs])
+        self.B[:n, 0] = True   # (coasting unless taken below)
         for (i, j), (sr, sa, se) in zip(pairs, sigs):
             d = dets[j]
-            _rk.rows_los_update(self.X, self.P, i, c64(d.value), sr, sa, se, c64(d.sensor_position_m),
-                                c64(d.sensor_rotation))
-            self.F[i, 1] = t
-            self.I[i, 0] += 1
-            if self.I[i, 0] >= o.confirm_updates:
-                self.B[i, 1] = True
-        self.B[:n, 0] = True
-        for i, _ in pairs:
-            self.B[i, 0] = False
+            _rk.rows_take(self.X, self.P, self.F, self.I, self.B, i, c64(d.value), sr, sa, se, c64(d.sensor_position_m),
+                          c64(d.sensor_rotation), t, o.confirm_updates)
         left = assoc.unassigned_detections
         if left:
             excl = chi2_thresholds(o.exclusion_probability, np.full(d2.shape, 3, dtype=int) if dim is None else dim) \
