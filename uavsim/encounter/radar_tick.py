@@ -45,6 +45,8 @@ from sensors.devices.radar_kernels import (
     fan_update,
     update_packed,
 )
+from sensors.tracking import kernels as tracking_kernels
+from sensors.tracking import rows_kernels
 from sensors.tracking.rows_kernels import rows_update_one, rows_update_scan
 from uavsim.flight.body_rays import sensor_pose
 from uavsim.world.raycast_kernels import restore_kernel
@@ -242,12 +244,13 @@ class RadarTick:
 
     def ready(self) -> int:
         """The tick's address with its block filled for this entry into the kernel, or 0 if it may not run
-        now (the radar off its common path, the tracker out of array mode). Addresses are written when
-        their arrays change (``ndarray.ctypes`` costs about a microsecond)."""
+        now (the radar off its common path, the tracker out of array mode, a tracking fast path off: the
+        tick is their compiled kernels). Addresses are written when their arrays change (``ndarray.ctypes``
+        costs about a microsecond)."""
         radar, rows = self.radar, self.loop.tracker._rows
         fz, pk = radar._fused, radar._pack
         if rows is None or fz is None or pk is None or fz[1]._held or not radar.compiled_calls \
-                or fz[0] is not self.hook.world:
+                or fz[0] is not self.hook.world or not (rows_kernels.FAST.is_on() and tracking_kernels.FAST.is_on()):
             return 0
         a, noise = self.args, radar.config.noise
         if pk is not self._pk:
