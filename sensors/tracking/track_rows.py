@@ -13,8 +13,9 @@ starting a track (the filter factory), joining a detection to a track started ea
 the solver of a contested assignment.
 
 ``TrackManager`` leaves array mode for good (its entries made from the rows, ``leave``) at the first
-batch that needs the general path: another frame, a detection older than a track's filter, a new
-filter other than the rows' LOS-EKF.
+batch that needs the general path: another frame, a detection older than a track's filter, a detection
+that fails the compiled checks, a new filter other than the rows' LOS-EKF. A manager with score
+confirmation never enters it.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 from sensors.detection import Detection, Frame
 from sensors.tracking import rows_kernels as _rk
 from sensors.tracking.association import chi2_threshold, chi2_thresholds, gnn_associate
-from sensors.tracking.converted import Conversion, ConvertedMeasurementFilter, spherical_sigmas, world_mo1998_sigmas
+from sensors.tracking.converted import Conversion, ConvertedMeasurementFilter, spherical_sigmas
 from sensors.tracking.gating import costs
 from sensors.tracking.kernels import c64, radar_gate
 from sensors.tracking.track import Track
@@ -143,8 +144,7 @@ class ArrayMode:
         par[6] = o.t_s
         best, m, pruned = _rk.rows_update_one(self.X, self.P, self.F, self.I, self.B, self.keep, self.n, t, val, cov,
                                               c64(det.sensor_position_m), c64(det.sensor_rotation), par)
-        if best == -2:
-            world_mo1998_sigmas(det)   # raises, naming the field (else the object path judges it)
+        if best == -2:   # the object path judges it (its checks raise, naming the field; its state as it leaves it)
             return False
         self._batch_done(t)
         self.n = m

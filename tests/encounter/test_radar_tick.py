@@ -2,6 +2,8 @@
 (every radar tick in Python) and against the Python reference loop: the same flight, tracks, detections and
 fits, bit for bit, with most radar ticks that see something done in the kernel."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -86,3 +88,23 @@ def test_without_recording_the_compiled_tick_gives_the_same_flight(monkeypatch):
         np.testing.assert_array_equal(a[0].trajectory[k], b[0].trajectory[k], err_msg=k)
     assert repr(a[0].metrics.as_dict()) == repr(b[0].metrics.as_dict()) and a[0].n_detections == b[0].n_detections
     assert a[2][0].n_booked > 1000
+
+
+def test_a_tick_due_with_a_hook_of_lower_order_waits_for_it(monkeypatch):
+    """The lasers listed before the radar and ticking at its 90 Hz: every radar tick ties with a laser tick
+    of lower hook order, which ``Runner._fire_hooks`` fires first. A laser tick that sees something goes to
+    Python, so the radar's tick at that time must too (the kernel's rule: time, then order)."""
+    d = scenario_to_dict(load_scenario(scenario_path("standard")))
+    radar = [x for x in d["sensors"] if x["preset"].startswith("usharp")]
+    lasers = [x for x in d["sensors"] if x not in radar]
+    for x in lasers:   # (pointed near the nose, where they see what the radar sees)
+        x["rate_hz"], x["azimuth_deg"] = 90.0, math.copysign(4.0, x["azimuth_deg"])
+    d["sensors"] = lasers + radar
+    s = scenario_from_dict(d)
+    fast = _fly(s, "compiled", monkeypatch, tick=True)
+    ref = _fly(s, "python", monkeypatch, tick=True)
+    _same(fast, ref)
+    laser_times = {x.t_s for x in ref[0].detections if x.sensor_id.startswith("laser")}
+    radar_times = {x.t_s for x in ref[0].detections if x.sensor_id == "radar_nose"}
+    assert len(laser_times & radar_times) > 10   # ties that the rule decides
+    assert fast[2][0].n_booked > 0.5 * len(radar_times)

@@ -12,10 +12,13 @@ function (``numba.cfunc``) the physics loop calls at the radar's tick times (``S
 3. with detections: the tracker's update (``rows_update_one``, or ``rows_update_scan`` for a scan);
 4. the detections kept as rows for Python's booking.
 
-It returns 1, leaving the tick to Python, wherever the Python tick would do something else or more: the
-fan (the movers put back first), a pool that needs drawing, a non-positive range, a tracker batch that
-array mode does not take, a track to start or a contested assignment (the rows then predicted to t,
-which the Python tick redoes alike), a full row buffer. ``sync`` then does, before anything else in
+It returns 0, leaving the tick to Python, wherever the Python tick would do something else or more: a
+pose outside the step, a pool that needs drawing, a non-positive range, a full row buffer, a tracker
+batch that array mode does not take (older than a row; a scan with no rows, more than 16 returns or more
+than 64 pairs), a track to start or a contested assignment (the rows then predicted to t and marked
+coasting, which the Python tick redoes alike). The fan runs here (its movers put back as the Python tick
+puts them back). An exception in its compiled code also returns 0 (what numba's cfunc returns): the
+Python tick then raises it. ``sync`` then does, before anything else in
 Python, what the tick leaves to Python: the radar's pool index, the tracker's time and rows, and the
 booking of each tick's detections (the same Detection values, ``fast_detections``; ``ClosedLoop._take``).
 The trajectories, tracks and records are the Python loop's bit for bit (tests/flight/test_loop_kernel.py
@@ -62,6 +65,9 @@ class A:
     SIZE = 36
 
 
+# what the tick returns: done here, or the tick left to Python. 0 is the latter, because a cfunc whose
+# compiled code raises returns 0 (numba prints the exception): Python then redoes the tick and raises it
+_DONE, _PYTHON = 1, 0
 W = 17   # a detection's row: t, (r, az, el), truth id, sensor position (3), rotation (9, row-major)
 _BUF_ROWS = 256
 
@@ -84,12 +90,12 @@ def tick_body(a, t, t0, t1, qa, qb):  # pragma: no cover - compiled
     rot, rays = numba.carray(_f64p(a[_A_ROT]), (9,)), numba.carray(_f64p(a[_A_RAYS]), (1, 6))
     out = numba.carray(_f64p(a[_A_OUT]), (12,))
     if sensor_pose(t, t0, t1, qa, qb, mount, rbs, rot, rays, out) != 0:
-        return 1
+        return _PYTHON
     ar = numba.carray(_i64p(a[_A_PACK]), (_PACK_SIZE,))
     noise = a[_A_NOISE] != 0
     i0 = a[_A_POOL_I]
     if noise and i0 + 3 * a[_A_N_OBS] > a[_A_N_POOL]:
-        return 1   # the pool needs drawing (Python: Radar._ready)
+        return _PYTHON   # the pool needs drawing (Python: Radar._ready)
     pb, Rb = numba.carray(_f64p(ar[_P_P]), (3,)), numba.carray(_f64p(ar[_P_R]), (3, 3))
     for i in range(3):
         pb[i] = out[i]
@@ -116,11 +122,11 @@ def tick_body(a, t, t0, t1, qa, qb):  # pragma: no cover - compiled
             compact(n_c, I, numba.carray(_f64p(ar[_P_F]), (m, 17)), numba.carray(_f64p(a[_A_POOL]), (a[_A_N_POOL],)),
                     i0, numba.carray(_f64p(ar[_P_SIG]), (3,)), noise, vb, tb)
         status = _track(a, t, vb, tb, n_det, out, noise, i0)
-        if status == 0:
+        if status == _DONE:
             a[_A_N_FALLBACK] += n_res
         return status
     if n_los == 0:
-        return 0
+        return _DONE
     return _track(a, t, numba.carray(_f64p(ar[_P_OUT]), (m, 3)), numba.carray(_i64p(ar[_P_TRUTH]), (m,)), n_los, out,
                   noise, i0)
 
@@ -152,13 +158,13 @@ def _fan(ar, a, n_c, m, t):  # pragma: no cover - compiled
 def _track(a, t, vb, tb, n_los, out, noise, i0):  # pragma: no cover - compiled
     """Steps 3-4 of the tick for its n_los detections vb (n, 3), truth ids tb: 0 done, 1 for Python."""
     if n_los == 0:
-        return 0
+        return _DONE
     nb, cap_b = a[_A_BUF_N], a[_A_BUF_CAP]
     if nb + n_los > cap_b:
-        return 1
+        return _PYTHON
     for j in range(n_los):
         if vb[j, 0] <= 0.0:
-            return 1   # a non-positive range: Python drops and counts it
+            return _PYTHON   # a non-positive range: Python drops and counts it
     cap, n = a[_A_CAP], a[_A_N_ROWS]
     X, P = numba.carray(_f64p(a[_A_X]), (cap, 6)), numba.carray(_f64p(a[_A_P]), (cap, 6, 6))
     F, I = numba.carray(_f64p(a[_A_F]), (cap, 3)), numba.carray(_i64p(a[_A_I]), (cap, 3))
@@ -168,13 +174,13 @@ def _track(a, t, vb, tb, n_los, out, noise, i0):  # pragma: no cover - compiled
     if t < fb[0]:
         for i in range(n):
             if F[i, 0] > t:
-                return 1   # older than a row: the object path judges it
+                return _PYTHON   # older than a row: the object path judges it
     p0, R = out[0:3], out[3:12].reshape((3, 3))
     if n_los == 1:
         best, n_new, done = rows_update_one(X, P, F, I, B, keep, n, t, vb[0], cov, p0, R, par)
     else:
         if n == 0 or n_los > 16 or n * n_los > 64:
-            return 1
+            return _PYTHON
         covs, pos, rots = np.empty((n_los, 3, 3)), np.empty((n_los, 3)), np.empty((n_los, 3, 3))
         for j in range(n_los):
             covs[j] = cov
@@ -185,7 +191,7 @@ def _track(a, t, vb, tb, n_los, out, noise, i0):  # pragma: no cover - compiled
                                                True)
         done = done and status == 1
     if not done:
-        return 1
+        return _PYTHON
     a[_A_N_ROWS] = n_new
     par[6] = max(par[6], t)
     fb[0] = max(fb[0], t)
@@ -200,7 +206,7 @@ def _track(a, t, vb, tb, n_los, out, noise, i0):  # pragma: no cover - compiled
         for i in range(12):
             row[5 + i] = out[i]
     a[_A_BUF_N] = nb + n_los
-    return 0
+    return _DONE
 
 
 @numba.cfunc(types.int64(types.int64, types.float64, types.float64, types.float64, types.int64, types.int64),
@@ -219,13 +225,13 @@ class RadarTick:
         self.args = np.zeros(A.SIZE, np.int64)
         self.buf = np.zeros((_BUF_ROWS, W))
         self.fb = np.zeros(1)
-        self._pool = self._pk = self._X = self._fan = None   # (what the block's addresses point into, kept alive)
+        self._pool = self._pk = self._X = self._fan = self._pose_k = self._cov = None   # (what the block's
+        # addresses point into, kept alive)
         self.n_booked = 0   # ticks with detections done here (booked by ``sync``)
-        a, k = self.args, hook._pose_k
-        for slot, arr in ((A.MOUNT, k[0]), (A.RBS, k[1]), (A.ROT, k[2]), (A.RAYS, k[3]), (A.BUF, self.buf),
-                          (A.FB, self.fb), (A.COV, self.radar._cov)):
+        a = self.args
+        for slot, arr in ((A.BUF, self.buf), (A.FB, self.fb), (A.COV, self.radar._cov)):
             if arr.dtype != np.float64 or not arr.flags["C_CONTIGUOUS"]:
-                raise ValueError("RadarTick: a pose, covariance or buffer array is not contiguous float64")
+                raise ValueError("RadarTick: a covariance or buffer array is not contiguous float64")
             a[slot] = arr.ctypes.data
         self._out = np.zeros(12)
         a[A.OUT], a[A.BUF_CAP] = self._out.ctypes.data, _BUF_ROWS
@@ -253,6 +259,15 @@ class RadarTick:
                 or fz[0] is not self.hook.world or not (rows_kernels.FAST.is_on() and tracking_kernels.FAST.is_on()):
             return 0
         a, noise = self.args, radar.config.noise
+        k = self.hook._pose_k   # (the mount's constants: made anew by SensorHook.remount)
+        if k is not self._pose_k:
+            for slot, arr in zip((A.MOUNT, A.RBS, A.ROT, A.RAYS), k):
+                if arr.dtype != np.float64 or not arr.flags["C_CONTIGUOUS"]:
+                    raise ValueError("RadarTick: the sensor hook's pose constants are not contiguous float64")
+                a[slot] = arr.ctypes.data
+            self._pose_k = k
+        if radar._cov is not self._cov:
+            self._cov, a[A.COV] = radar._cov, radar._cov.ctypes.data
         if pk is not self._pk:
             self._pk = pk
             a[A.PACK], a[A.TV], a[A.N_OBS], a[A.NOISE] = pk[0].ctypes.data, pk[4].ctypes.data, len(fz[3]), bool(noise)
@@ -265,9 +280,10 @@ class RadarTick:
             for slot, arr in zip((A.S_FAN, A.RES, A.FVEC, A.FDIST, A.FGID, A.VALS, A.TRUTH), self._fan):
                 a[slot] = arr.ctypes.data
         pool = radar._pool if noise else fz[-1]
-        if pool is not self._pool:
+        if pool is not self._pool:   # (the pack points at it too, as Radar.measure points it: held_pool)
             self._pool = pk[5][0] = pool
             a[A.POOL], a[A.N_POOL] = pool.ctypes.data, len(pool)
+            pk[0][PACK.Z], pk[0][PACK.N_Z] = a[A.POOL], a[A.N_POOL]
         a[A.POOL_I] = radar._pool_i if noise else 0
         if rows.X is not self._X:   # (the rows' arrays are made anew together when they grow)
             self._X = rows.X

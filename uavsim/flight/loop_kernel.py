@@ -308,9 +308,10 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
 
     A radar tick whose cull leaves a candidate runs the hook's compiled tick (``st[R_TICK]``, if any) when
     it fires before every tick due in Python in this step (the other hooks' next, the laser hook's first
-    that goes to Python: the compiled tick changes what later ticks read). It returns 0 when it has done
-    the tick (measured, tracked, its detections kept for Python's bookkeeping), else 1 with nothing
-    changed that the tick in Python would not redo alike: the tick then goes to Python."""
+    that goes to Python: the compiled tick changes what later ticks read). It returns 1 when it has done
+    the tick (measured, tracked, its detections kept for Python's bookkeeping), else 0 with nothing
+    changed that the tick in Python would not redo alike: the tick then goes to Python (0 is also what a
+    C function numba compiled returns when its code raised: Python then raises it)."""
     nxt_py = f[_F_NEXT_HOOK_T]   # the next tick of the other hooks
     lon, ron = st[_S_L_ON] != 0, st[_S_R_ON] != 0
     nxt = nxt_py
@@ -372,7 +373,7 @@ def _hooks_need_python(st, f, n, dt, prev, qpos) -> bool:
             if q != 1 and not (q == 0 and tick != 0 and _before(t_r, o_r, nxt_py, st[_S_NEXT_ORDER])
                                and _before(t_r, o_r, t_lpy, st[_S_L_ORDER])
                                and _call_tick(tick, st[_S_R_TICK_ARG], t_r, t0, t1, prev.ctypes.data,
-                                              qpos.ctypes.data) == 0):
+                                              qpos.ctypes.data) == 1):
                 need = True   # a candidate (or a tick outside the step): the radar's own tick in Python
                 break
             k = st[_S_R_K] + 1

@@ -147,15 +147,19 @@ def test_a_bad_detection_raises_the_object_paths_error_in_array_mode(value, cov,
     bad.__dict__.update(t_s=good[-1][0] + 0.01, sensor_id="radar", frame=Frame.SPHERICAL, value=np.array(value),
                         covariance=cov, sensor_position_m=np.zeros(3), sensor_rotation=np.eye(3),
                         range_rate_mps=None, truth_id=None)
-    errors = []
-    for m in (TrackManager(), TrackManager(arrays=False)):
-        _fly(good, m, TrackManager(arrays=False))
-        scan = [bad] + [radar_detection(np.random.default_rng(0), bad.t_s, np.array([70.0, y, 0.0]), np.zeros(3),
-                                        np.eye(3)) for y in (0.0, 20.0)][:batch - 1]
-        with pytest.raises(ValueError, match=match) as e:
-            m.update(scan)
-        errors.append(str(e.value))
-    assert errors[0] == errors[1]
+    for tracked in (True, False):   # (without tracks, the object path judges it where it starts a track)
+        errors, after = [], []
+        for m in (TrackManager(), TrackManager(arrays=False)):
+            if tracked:
+                _fly(good, m, TrackManager(arrays=False))
+            scan = [bad] + [radar_detection(np.random.default_rng(0), bad.t_s, np.array([70.0, y, 0.0]), np.zeros(3),
+                                            np.eye(3)) for y in (0.0, 20.0)][:batch - 1]
+            with pytest.raises(ValueError, match=match) as e:
+                m.update(scan)
+            errors.append(str(e.value))
+            after.append(m)
+        assert errors[0] == errors[1]
+        _same(*after)   # the state each leaves behind
 
 
 def test_the_closed_loops_tracker_stays_in_array_mode():
