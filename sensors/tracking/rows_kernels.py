@@ -26,6 +26,10 @@ from sensors.tracking.kernels import (
 )
 from uavsim import fastpath
 
+# numba's on-disk cache keys each kernel on its own file: these kernels hold the one-track kernels of
+# sensors.tracking.kernels compiled in, so a change there with this file untouched loads the old copies
+# (touch this file, and uavsim/encounter/radar_tick.py, after editing them)
+
 
 @numba.njit(cache=True)
 def rows_predict(X, P, F, n, t, q):

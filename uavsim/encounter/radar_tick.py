@@ -54,6 +54,9 @@ from sensors.tracking.rows_kernels import rows_update_one, rows_update_scan
 from uavsim.flight.body_rays import sensor_pose
 from uavsim.world.raycast_kernels import restore_kernel
 
+# numba's on-disk cache keys each kernel on its own file: the tick holds the radar's, the tracker rows' and the
+# pose kernels compiled in, so a change of theirs with this file untouched loads the old copies (touch it)
+
 
 class A:
     """Slots of the tick's int64 argument block (addresses, sizes, counters)."""
